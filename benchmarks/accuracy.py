@@ -1,0 +1,195 @@
+"""Accuracy benchmark: photoruler and the thesis method side by side, on the same scenes.
+
+    python benchmarks/accuracy.py                 # 20 scenes per category, all categories
+    python benchmarks/accuracy.py --images 5 --categories flat,tilt_mid
+
+Every scene is rendered by ``photoruler.synth`` with a fixed seed, so a run is repeatable.
+Objects are judged against the scene's exact truth: the visible outline on the plane (which
+equals the footprint for the flat objects of every category but ``thick``). For ``thick``,
+photoruler is also run with each object's true height (``--object-height``) and judged
+against the footprint. Matching: a truth object is found when a reported object's centre lies
+within 30 % of its width (at least 10 px) of the truth's centre; reports matching nothing
+are false positives (for the thesis method that includes the marker itself, which it never
+excludes). The real-photo table follows (benchmarks/real_photos.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from thesis_method import thesis_measure_objects  # noqa: E402
+
+import photoruler  # noqa: E402
+from photoruler.synth import CATEGORIES, random_scene, render  # noqa: E402
+from photoruler.types import apply_homography  # noqa: E402
+
+
+@dataclass
+class Tally:
+    """Errors and counts of one method on one category."""
+
+    truth: int = 0
+    found: int = 0
+    false_pos: int = 0
+    images: int = 0
+    failed_images: int = 0
+    err_l: list[float] = field(default_factory=list)
+    err_w: list[float] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)
+    covered: int = 0  # truth inside the reported 95 % interval (both length and width)
+    covered_n: int = 0
+
+    def row(self, name: str, method: str) -> str:
+        recall = 100.0 * self.found / max(self.truth, 1)
+        fp = self.false_pos / max(self.images, 1)
+        el = np.array(self.err_l) * 100
+        ew = np.array(self.err_w) * 100
+        both = np.concatenate([el, ew]) if len(el) else np.zeros(1)
+        cov = f"{100.0 * self.covered / self.covered_n:.0f} %" if self.covered_n else "—"
+        mean_l = f"{el.mean():.2f}" if len(el) else "—"
+        mean_w = f"{ew.mean():.2f}" if len(ew) else "—"
+        return (
+            f"| {name} | {method} | {recall:.1f} % | {fp:.2f} | {mean_l} | {mean_w} | "
+            f"{np.percentile(both, 95):.2f} | {cov} | {np.median(self.seconds) if self.seconds else 0:.2f} |"
+        )
+
+
+def _px_per_mm(truth, center_mm) -> float:  # type: ignore[no-untyped-def]
+    g = np.asarray(truth.camera.plane_to_image, float)
+    p = apply_homography(g, np.array([center_mm, [center_mm[0] + 1.0, center_mm[1]], [center_mm[0], center_mm[1] + 1.0]]))
+    return float((np.linalg.norm(p[1] - p[0]) + np.linalg.norm(p[2] - p[0])) / 2)
+
+
+def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
+    """Greedy nearest-centre matching; returns list of (truth, report) and unmatched count."""
+    used: set[int] = set()
+    pairs = []
+    for t in truth_objs:
+        ref = t.visible if kind == "visible" else t
+        width_px = ref.width_mm * _px_per_mm_cache[id(t)]
+        limit = max(10.0, 0.3 * width_px)
+        best, dist = None, np.inf
+        for k, r in enumerate(reported):
+            if k in used:
+                continue
+            d = float(np.hypot(r[2][0] - t.center_px[0], r[2][1] - t.center_px[1]))
+            if d < dist:
+                best, dist = k, d
+        if best is not None and dist <= limit:
+            used.add(best)
+            pairs.append((t, reported[best]))
+    return pairs, len(reported) - len(used)
+
+
+_px_per_mm_cache: dict[int, float] = {}
+
+
+def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # type: ignore[no-untyped-def]
+    tally.images += 1
+    tally.seconds.append(seconds)
+    objs = [t for t in truth.objects if not t.touches_border]
+    tally.truth += len(objs)
+    for t in objs:
+        _px_per_mm_cache[id(t)] = _px_per_mm(truth, t.center_mm)
+    pairs, fp = _match(objs, reported, kind)
+    tally.false_pos += fp
+    tally.found += len(pairs)
+    for t, r in pairs:
+        ref = t.visible if kind == "visible" else t
+        tally.err_l.append(abs(r[0] - ref.length_mm) / ref.length_mm)
+        tally.err_w.append(abs(r[1] - ref.width_mm) / ref.width_mm)
+        if r[3] is not None:
+            tally.covered_n += 1
+            tally.covered += int(abs(r[0] - ref.length_mm) <= 1.96 * r[3][0] and abs(r[1] - ref.width_mm) <= 1.96 * r[3][1])
+
+
+def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> list[str]:
+    """Run the benchmark; returns the markdown table lines."""
+    lines = [
+        "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cat in categories:
+        pr, th, pr_h = Tally(), Tally(), Tally()
+        for seed in range(n_images):
+            kwargs = {"image_size_px": size} if size else {}
+            scene = random_scene(1000 + seed, cat, **kwargs)
+            img, truth = render(scene)
+            mk = scene.markers[0]
+            t0 = time.perf_counter()
+            try:
+                m = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+                rep = [
+                    (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                    for o in m.objects
+                ]
+            except photoruler.PhotorulerError:
+                rep = []
+                pr.failed_images += 1
+            _score(pr, truth, rep, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            try:
+                th_objs = thesis_measure_objects(img, mk.size_mm, mk.dictionary)
+            except Exception:
+                th_objs = []
+            _score(th, truth, [(o.length_mm, o.width_mm, o.center_px, None) for o in th_objs], time.perf_counter() - t0)
+            if cat == "thick":
+                heights = {}
+                t0 = time.perf_counter()
+                try:
+                    m0 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+                    # give each reported object the height of the truth object it lies on
+                    for o in m0.objects:
+                        near = min(truth.objects, key=lambda t: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+                        heights[o.id] = near.height_mm
+                    m1 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, object_height_mm=heights)
+                    rep_h = [
+                        (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                        for o in m1.objects
+                    ]
+                except photoruler.PhotorulerError:
+                    rep_h = []
+                _score(pr_h, truth, rep_h, time.perf_counter() - t0, kind="footprint")
+        lines.append(pr.row(cat, "photoruler"))
+        if cat == "thick":
+            lines.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))
+        lines.append(th.row(cat, "thesis"))
+        print(lines[-1 - (cat == "thick") - 1], flush=True)
+        if cat == "thick":
+            print(lines[-2], flush=True)
+        print(lines[-1], flush=True)
+    return lines
+
+
+def main() -> None:
+    """Command-line entry."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--images", type=int, default=20, help="scenes per category")
+    ap.add_argument("--categories", default=",".join(CATEGORIES))
+    ap.add_argument("--size", default=None, help="override image size, e.g. 1600x1200")
+    ap.add_argument("--out", default=None, help="also write the tables to this markdown file")
+    args = ap.parse_args()
+    size = tuple(int(v) for v in args.size.split("x")) if args.size else None
+    cats = [c for c in args.categories.split(",") if c]
+    lines = run(cats, args.images, size)  # type: ignore[arg-type]
+    from real_photos import real_table
+
+    real = real_table()
+    text = "\n".join(lines) + "\n\n" + "\n".join(real) + "\n"
+    print()
+    print(text)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""Real photos of printed boards: one marker as the reference, the others measured.
+
+    python benchmarks/real_photos.py
+
+For each photo in ../shared/data/real (skipped when absent), the largest marker is the
+reference; the other markers' sides and the centre-to-centre distances (within a board) are
+compared with the board's layout. Columns: median / max |error| % for plain OpenCV corners
+(no refinement), OpenCV's SUBPIX, CONTOUR and APRILTAG refinements, and photoruler's
+edge-line fit (the default).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from realdata import PHOTOS, evaluate, real_root  # noqa: E402
+
+METHODS = ("none", "subpix", "contour", "apriltag", "edges")
+
+
+def real_table() -> list[str]:
+    """Markdown table lines (or a note when the real photos are absent)."""
+    root = real_root()
+    if root is None:
+        return ["(real photos not found: ../shared/data/real is absent)"]
+    head = "| photo | marker px | found | " + " | ".join(
+        "photoruler (edges)" if m == "edges" else f"OpenCV {m}" for m in METHODS
+    ) + " |"
+    lines = [
+        "Real photos, one marker as reference: median / max |error| % of the other markers' sides and centre distances",
+        "",
+        head,
+        "|---|---|---|" + "---|" * len(METHODS),
+    ]
+    pooled: dict[str, list[float]] = {m: [] for m in METHODS}
+    pooled60: dict[str, list[float]] = {m: [] for m in METHODS}
+    for p in PHOTOS:
+        cells = []
+        px = 0.0
+        found = ""
+        for m in METHODS:
+            r = evaluate(p, root, m)
+            e = r.all_errors * 100
+            if m == "edges":
+                px, found = r.marker_px, f"{r.found}/{r.expected}"
+            if len(e):
+                cells.append(f"{np.median(e):.2f} / {np.max(e):.1f}")
+                pooled[m].extend(e)
+                if r.marker_px >= 60:
+                    pooled60[m].extend(e)
+            else:
+                cells.append("—")
+        lines.append(f"| {p.name} | {px:.0f} | {found} | " + " | ".join(cells) + " |")
+    lines.append(
+        "| **all, median** | | | " + " | ".join(f"{np.median(pooled[m]):.2f}" for m in METHODS) + " |"
+    )
+    lines.append(
+        "| **markers ≥ 60 px, median** | | | "
+        + " | ".join(f"{np.median(pooled60[m]):.2f}" if pooled60[m] else "—" for m in METHODS)
+        + " |"
+    )
+    return lines
+
+
+if __name__ == "__main__":
+    print("\n".join(real_table()))

@@ -1,0 +1,157 @@
+"""Ground truth of the real photos in ../shared/data/real (see its MANIFEST.md), and the
+one-marker-as-reference check used by benchmarks/real_photos.py and tests/test_real_photos.py.
+
+Every photo shows printed markers of known relative geometry. One marker (the largest) is the
+reference; every other marker's four sides and every centre-to-centre distance (within one
+board) are measured through the plane and compared with the layout.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_ROOT = HERE.parent.parent / "shared" / "data" / "real"
+
+
+def real_root() -> Path | None:
+    """The real-photo folder, or None when ../shared is absent (a user's clone)."""
+    env = os.environ.get("PHOTORULER_REAL_DATA")
+    root = Path(env) if env else DEFAULT_ROOT
+    return root if (root / "MANIFEST.md").exists() else None
+
+
+@dataclass(frozen=True)
+class RealPhoto:
+    """One photo and its layout truth: marker side and centres in the layout's units."""
+
+    name: str
+    path: str  # relative to the real-data root
+    dictionary: str
+    side: float
+    centres: dict[int, tuple[float, float]]
+    groups: dict[int, int] = field(default_factory=dict)  # id -> board (distances within one)
+    inverted: bool = False
+    note: str = ""
+
+
+def _charuco_5x7() -> dict[int, tuple[float, float]]:
+    # OpenCV ChArUco 5x7, 40 mm squares: markers in the white squares, ids row-major (MANIFEST)
+    pts = [(60, 20), (140, 20), (20, 60), (100, 60), (180, 60), (60, 100), (140, 100), (20, 140),
+           (100, 140), (180, 140), (60, 180), (140, 180), (20, 220), (100, 220), (180, 220),
+           (60, 260), (140, 260)]  # fmt: skip
+    return {i: (float(x), float(y)) for i, (x, y) in enumerate(pts)}
+
+
+def _halcon() -> tuple[dict[int, tuple[float, float]], dict[int, int]]:
+    local = [(37.5, 12.5), (12.5, 37.5), (62.5, 37.5), (37.5, 62.5)]
+    centres, groups = {}, {}
+    for board, first in ((0, 0), (1, 4)):
+        for k, (x, y) in enumerate(local):
+            # the boards' offset is unknown: board 1 is placed far away and never compared across
+            centres[first + k] = (x + 1000.0 * board, y)
+            groups[first + k] = board
+    return centres, groups
+
+
+def _grid(cols: int, rows: int, pitch: float, first: int, side: float) -> dict[int, tuple[float, float]]:
+    return {
+        first + r * cols + c: (pitch * c + side / 2, pitch * r + side / 2)
+        for r in range(rows)
+        for c in range(cols)
+    }
+
+
+_HALCON_C, _HALCON_G = _halcon()
+
+PHOTOS: tuple[RealPhoto, ...] = (
+    RealPhoto("singlemarkersoriginal", "opencv_contrib_aruco_tutorial/singlemarkersoriginal.jpg",
+              "DICT_6X6_250", 200.0,
+              {23: (1076, 545), 40: (1364, 1337), 62: (591, 948), 98: (1708, 1019), 124: (1594, 343), 203: (491, 306)},
+              note="units: source px of singlemarkerssource.png"),
+    RealPhoto("gboriginal", "opencv_contrib_aruco_tutorial/gboriginal.png",
+              "opencv_contrib_aruco_tutorial/tutorial_dict.yml", 40.0, _grid(5, 7, 50.0, 0, 40.0),
+              note="custom dictionary; side 40 mm nominal (fits 41.5): judge centre distances"),
+    RealPhoto("img_00", "opencv_contrib_aruco_tutorial/img_00.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
+    RealPhoto("img_01", "opencv_contrib_aruco_tutorial/img_01.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
+    RealPhoto("img_02", "opencv_contrib_aruco_tutorial/img_02.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
+    RealPhoto("img_03", "opencv_contrib_aruco_tutorial/img_03.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
+    RealPhoto("chocclusion", "opencv_contrib_aruco_tutorial/chocclusion_original.jpg", "DICT_6X6_250", 20.0,
+              _charuco_5x7()),
+    RealPhoto("charuco2", "rmsalinas_charuco2/board_image.jpg", "DICT_ARUCO_MIP_36H12", 26.0,
+              _grid(9, 5, 26.0, 1, 26.0), inverted=True, note="unsupported paper, not flat"),
+    RealPhoto("deepcharuco", "junkybyte_deepcharuco/IMG_7412.png", "DICT_4X4_50", 7.5,
+              {i: (float(x), float(y)) for i, (x, y) in {
+                  0: (15, 5), 1: (35, 5), 2: (5, 15), 3: (25, 15), 4: (45, 15), 5: (15, 25), 6: (35, 25),
+                  7: (5, 35), 8: (25, 35), 9: (45, 35), 10: (15, 45), 11: (35, 45)}.items()},
+              note="tablet screen, dark; units: square/10"),
+    RealPhoto("halcon_0000", "banksacc_halcon_charuco/dataset_3_0000.png", "DICT_5X5_100", 18.75,
+              _HALCON_C, _HALCON_G),
+    RealPhoto("halcon_0011", "banksacc_halcon_charuco/dataset_3_0011.png", "DICT_5X5_100", 18.75,
+              _HALCON_C, _HALCON_G),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RealResult:
+    """Errors of one photo measured with one method."""
+
+    photo: str
+    method: str
+    found: int
+    expected: int
+    marker_px: float  # median marker side in the image
+    side_errors: np.ndarray  # relative |error| of the other markers' sides
+    distance_errors: np.ndarray  # relative |error| of centre-to-centre distances
+
+    @property
+    def all_errors(self) -> np.ndarray:
+        """Sides and distances together."""
+        return np.concatenate([self.side_errors, self.distance_errors])
+
+
+def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
+    """Measure one photo with one corner method, the largest marker as the reference."""
+    from photoruler.io import load_image
+    from photoruler.markers import detect_markers
+    from photoruler.plane import fit_plane
+
+    img = load_image(root / photo.path)
+    dictionary = photo.dictionary
+    if dictionary.endswith(".yml"):
+        dictionary = str(root / dictionary)
+    dets = detect_markers(img.pixels, dictionary=dictionary, inverted=photo.inverted, refinement=method)
+    dets = [d for d in dets if d.id in photo.centres]
+    # a repeated id (a false detection) cannot be told apart: drop all copies
+    ids = [d.id for d in dets]
+    dets = [d for d in dets if ids.count(d.id) == 1]
+    if len(dets) < 2:
+        return RealResult(photo.name, method, len(dets), len(photo.centres), 0.0, np.zeros(0), np.zeros(0))
+    ref = max(dets, key=lambda d: d.side_px)
+    plane = fit_plane(dets, marker_size_mm=photo.side, image_size_px=img.size_px, reference_id=ref.id)
+    sides, dists = [], []
+    placed = {m.id: m for m in plane.markers}
+    for m in plane.markers:
+        if m.id == ref.id:
+            continue
+        sides.extend(np.abs(m.sides_mm - photo.side) / photo.side)
+    for a, b in itertools.combinations(sorted(placed), 2):
+        if photo.groups.get(a, 0) != photo.groups.get(b, 0):
+            continue
+        true = float(np.hypot(*np.subtract(photo.centres[a], photo.centres[b])))
+        got = float(np.linalg.norm(placed[a].center_mm - placed[b].center_mm))
+        dists.append(abs(got - true) / true)
+    return RealResult(
+        photo.name,
+        method,
+        len(dets),
+        len(photo.centres),
+        float(np.median([d.side_px for d in dets])),
+        np.asarray(sides),
+        np.asarray(dists),
+    )

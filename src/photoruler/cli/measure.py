@@ -1,0 +1,287 @@
+"""``photoruler measure``: one photo to a table, JSON, CSV, annotated image (batch: see batch.py)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import click
+
+from ..config import DEFAULT_DICTIONARY, DEFAULT_MAX_PIXELS, UNITS_PER_MM, MeasureOptions, parse_heights, parse_length_mm
+from ..errors import ConfigError, MarkerNotFoundError, NoObjectError, OutputExistsError
+from ..types import Measurement
+from .batch import (
+    batch_options,
+    check_single_outputs,
+    is_batch,
+    run_batch_command,
+    write_single_outputs,
+)
+
+REFINEMENTS = ("edges", "apriltag", "subpix", "contour", "none")
+
+
+def check_output(path: str | None, force: bool) -> None:
+    """Refuse to overwrite an existing file unless ``--force``."""
+    if path and os.path.exists(path) and not force:
+        raise OutputExistsError(f"{path} exists; pass --force to overwrite it")
+
+
+def marker_options(fn: Any) -> Any:
+    """Options shared by every command that detects markers."""
+    opts = [
+        click.option(
+            "--marker-size",
+            "marker_size",
+            metavar="SIZE",
+            help="Outer side of the marker's black square: 50 (mm), 5cm, 2in. "
+            "Not needed for a printed photoruler mat.",
+        ),
+        click.option(
+            "--dict",
+            "dictionary",
+            metavar="NAME",
+            default=None,
+            help=f"Marker dictionary (default {DEFAULT_DICTIONARY}), e.g. DICT_4X4_50, "
+            "DICT_APRILTAG_36H11, or an OpenCV dictionary .yml file.",
+        ),
+        click.option("--marker-id", type=int, default=None, help="Only this marker defines the plane; others are measured."),
+        click.option("--inverted", is_flag=True, help="Also find white-on-black markers."),
+        click.option(
+            "--corners",
+            "corners",
+            type=click.Choice(REFINEMENTS),
+            default="edges",
+            show_default=True,
+            help="Marker corner refinement.",
+        ),
+        click.option(
+            "--max-pixels",
+            type=int,
+            default=DEFAULT_MAX_PIXELS,
+            show_default=True,
+            help="Refuse images with more pixels than this.",
+        ),
+        click.option("--object-height", metavar="MM", default=None, help="Object height for the footprint correction: 25, or per id 0:25,2:8."),
+    ]
+    for o in reversed(opts):
+        fn = o(fn)
+    return fn
+
+
+def build_options(
+    *,
+    marker_size: str | None,
+    dictionary: str | None,
+    marker_id: int | None,
+    inverted: bool,
+    corners: str,
+    max_pixels: int,
+    object_height: str | None,
+    camera: object | None = None,
+) -> MeasureOptions:
+    """MeasureOptions from the shared command-line options."""
+    size = parse_length_mm(marker_size) if marker_size is not None else None
+    if dictionary is None:
+        if size is None:
+            from ..layouts import MAT_DICTIONARY
+
+            dictionary = MAT_DICTIONARY
+        else:
+            dictionary = DEFAULT_DICTIONARY
+    from ..layouts import canonical_dictionary_name
+
+    canonical_dictionary_name(dictionary)  # validates, one-line error if unknown
+    return MeasureOptions(
+        marker_size_mm=size,
+        dictionary=dictionary,
+        marker_id=marker_id,
+        inverted=inverted,
+        corner_refinement=corners,
+        max_pixels=max_pixels,
+        object_height_mm=parse_heights(object_height),
+        camera=camera,
+    )
+
+
+def print_table(m: Measurement, units: str) -> None:
+    """The human-readable result on the terminal."""
+    from rich.console import Console
+    from rich.table import Table
+
+    k = UNITS_PER_MM[units]
+    nd = 1 if units == "mm" else (2 if units == "cm" else 3)
+    console = Console(highlight=False, soft_wrap=True)
+    name = os.path.basename(m.image)
+    ref = [mk for mk in m.markers if mk.reference]
+    how = (
+        f"mat {m.plane.board}, {m.plane.points_used} corners"
+        if m.plane.method == "board"
+        else f"{len(ref)} marker(s) {', '.join(str(r.id) for r in ref)}"
+    )
+    console.print(
+        f"[bold]{name}[/bold]  {m.image_size_px[0]}x{m.image_size_px[1]} px  "
+        f"plane from {how}, {m.plane.mm_per_px:.3f} mm/px at the marker"
+    )
+    t = Table(show_edge=False, header_style="bold")
+    for col in ("id", f"length {units}", f"width {units}", "±95 %", f"area {units}²", "angle °", "notes"):
+        t.add_column(col, justify="right" if col != "notes" else "left")
+    for o in m.objects:
+        pm = ""
+        if o.sigma_mm is not None:
+            pm = f"{1.96 * o.sigma_mm.length_mm * k:.{nd}f} / {1.96 * o.sigma_mm.width_mm * k:.{nd}f}"
+        t.add_row(
+            str(o.id),
+            f"{o.length_mm * k:.{nd}f}",
+            f"{o.width_mm * k:.{nd}f}",
+            pm,
+            f"{o.area_mm2 * k * k:.{max(0, nd - 1)}f}",
+            f"{o.angle_deg:.1f}",
+            ", ".join(o.flags),
+        )
+    if m.objects:
+        console.print(t)
+    others = [mk for mk in m.markers if not mk.reference]
+    for mk in others:
+        sides = mk.sides_mm * k
+        console.print(
+            f"marker {mk.id}: sides {' '.join(f'{s:.{nd}f}' for s in sides)} {units}, "
+            f"centre ({mk.center_mm[0] * k:.{nd}f}, {mk.center_mm[1] * k:.{nd}f}) {units}"
+        )
+    print_warnings(m)
+
+
+def print_warnings(m: Measurement) -> None:
+    """Warnings go to stderr, so stdout stays clean for --json."""
+    for w in m.warnings:
+        click.secho(f"warning: {w}", fg="yellow", err=True)
+
+
+@click.command()
+@click.argument("images", nargs=-1, required=True)
+@marker_options
+@click.option("--units", type=click.Choice(list(UNITS_PER_MM)), default="mm", show_default=True, help="Display units (JSON is always mm).")
+@click.option("--json", "as_json", is_flag=True, help="Print the JSON document on stdout.")
+@click.option("--csv", "csv_path", metavar="FILE", help="Write one CSV row per object.")
+@click.option(
+    "--annotate",
+    "annotate_path",
+    metavar="[FILE]",
+    is_flag=False,
+    flag_value="",
+    default=None,
+    help="Write the photo with outlines and sizes drawn; in a batch, one per photo in "
+    "OUT/annotated/.",
+)
+@click.option("--force", is_flag=True, help="Overwrite existing output files.")
+@click.option("--camera", "camera_name", metavar="NAME", default=None, help="A saved camera profile (photoruler calibrate).")
+@click.option("--calibration", "calibration_file", metavar="FILE", default=None, help="A camera calibration JSON file.")
+@batch_options
+def measure(
+    images: tuple[str, ...],
+    marker_size: str | None,
+    dictionary: str | None,
+    marker_id: int | None,
+    inverted: bool,
+    corners: str,
+    max_pixels: int,
+    object_height: str | None,
+    units: str,
+    as_json: bool,
+    csv_path: str | None,
+    annotate_path: str | None,
+    force: bool,
+    camera_name: str | None,
+    calibration_file: str | None,
+    **batch_opts: Any,
+) -> int | None:
+    """Measure the objects in photo(s).
+
+    \b
+    Examples:
+      photoruler measure photo.jpg --marker-size 50
+      photoruler measure photo.jpg --marker-size 2in --dict DICT_4X4_50 --units in
+      photoruler measure photo.jpg --marker-size 50 --json > result.json
+      photoruler measure photo.jpg --marker-size 50 --annotate out.jpg --csv out.csv
+      photoruler measure photo.jpg --marker-size 50 --svg o.svg --dxf o.dxf --offset 2
+      photoruler measure photos/ 'more/*.jpg' -r --marker-size 50 --out results/ --jobs 4
+
+    \b
+    A batch (several photos, a folder, a glob, a URL, or --out) writes OUT/measurements.csv,
+    OUT/measurements.jsonl and OUT/failures.csv; a bad file never stops it. Exit code 0:
+    all measured; 1: some failed; 130: interrupted (rerun with --resume).
+    """
+    from ..pipeline import measure_path
+
+    camera = None
+    if camera_name or calibration_file:
+        from ..profiles import load_camera
+
+        camera = load_camera(name=camera_name, path=calibration_file)
+    opts = build_options(
+        marker_size=marker_size,
+        dictionary=dictionary,
+        marker_id=marker_id,
+        inverted=inverted,
+        corners=corners,
+        max_pixels=max_pixels,
+        object_height=object_height,
+        camera=camera,
+    )
+    if is_batch(images, batch_opts):
+        return run_batch_command(
+            images,
+            opts,
+            batch_opts,
+            force=force,
+            units=units,
+            annotate=annotate_path,
+            csv_path=csv_path,
+            as_json=as_json,
+        )
+    check_single_outputs(batch_opts, force, annotate=annotate_path)
+    for p in (csv_path, annotate_path):
+        check_output(p, force)
+    try:
+        m = measure_path(images[0], opts)
+    except MarkerNotFoundError:
+        if opts.marker_size_mm is None and dictionary is None:
+            raise ConfigError(
+                f"no photoruler mat in {os.path.basename(images[0])}; for a single marker give "
+                "its size, e.g. --marker-size 50"
+            ) from None
+        raise
+    if opts.marker_size_mm is None and m.plane.method != "board":
+        raise ConfigError("no printed mat recognised: give the marker's size with --marker-size (e.g. --marker-size 50)")
+    if as_json:
+        from ..report.json_report import dumps
+
+        click.echo(dumps(m))
+        print_warnings(m)
+    else:
+        print_table(m, units)
+    if csv_path:
+        from ..report.csv_report import write_csv
+
+        write_csv([m], csv_path, units=units)
+    if annotate_path:
+        write_annotated(m, annotate_path, units=units)
+    write_single_outputs(m, batch_opts, force)
+    if not m.objects:
+        raise NoObjectError(f"no object found on the sheet in {os.path.basename(m.image)}")
+
+
+def write_annotated(m: Measurement, path: str, *, units: str = "mm") -> None:
+    """Draw and save the annotated photo (format from the file name)."""
+    import cv2
+
+    from ..io import load_image
+    from ..report.annotate import annotate
+
+    img = annotate(load_image(m.image).pixels, m, units=units)
+    ext = Path(path).suffix.lower() or ".jpg"
+    ok, buf = cv2.imencode(ext, img, [cv2.IMWRITE_JPEG_QUALITY, 92] if ext in (".jpg", ".jpeg") else [])
+    if not ok:
+        raise ConfigError(f"cannot write an image as {ext!r}: use .jpg or .png")
+    Path(path).write_bytes(buf.tobytes())

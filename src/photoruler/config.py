@@ -1,0 +1,119 @@
+"""Defaults and validated option sets: the one place where photoruler's defaults live."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from .errors import ConfigError
+
+DEFAULT_DICTIONARY = "DICT_5X5_50"
+DEFAULT_MARKER_SIZE_MM = 50.0
+DEFAULT_MAX_PIXELS = 150_000_000
+DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
+DEFAULT_WORKING_SIZE_PX = 1600  # long side of the image the segmentation runs on
+SMALL_MARKER_PX = 60.0
+PARALLAX_REFERENCE_HEIGHT_MM = 10.0
+PARALLAX_WARN_FRACTION = 0.02
+
+UNITS_PER_MM = {"mm": 1.0, "cm": 0.1, "in": 1.0 / 25.4}
+
+_LENGTH = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|in|inch|\")?\s*$")
+
+
+def parse_length_mm(text: str | float) -> float:
+    """Parse ``"50"``, ``"5cm"``, ``"2in"`` or a number (mm) into millimetres.
+
+    Examples:
+        >>> parse_length_mm("2in")
+        50.8
+        >>> parse_length_mm("5 cm")
+        50.0
+    """
+    if isinstance(text, int | float):
+        value = float(text)
+    else:
+        m = _LENGTH.match(str(text))
+        if not m:
+            raise ConfigError(f"cannot read length {text!r}: use a number of mm, or e.g. 5cm, 2in")
+        unit = m.group(2) or "mm"
+        factor = {"mm": 1.0, "cm": 10.0, "in": 25.4, "inch": 25.4, '"': 25.4}[unit]
+        value = float(m.group(1)) * factor
+    if not value > 0:
+        raise ConfigError(f"a length must be positive, got {text!r}")
+    return round(value, 9)
+
+
+def parse_heights(text: str | float | None) -> float | Mapping[int, float] | None:
+    """Parse ``--object-height``: ``"25"`` (all objects) or ``"0:25,2:8"`` (per object id).
+
+    Examples:
+        >>> parse_heights("0:25,2:8")
+        {0: 25.0, 2: 8.0}
+    """
+    if text is None:
+        return None
+    if isinstance(text, int | float):
+        value = float(text)
+        if value < 0:
+            raise ConfigError(f"object height must not be negative, got {text}")
+        return value
+    s = str(text).strip()
+    if ":" not in s:
+        try:
+            value = float(s)
+        except ValueError:
+            raise ConfigError(f"cannot read object height {text!r}") from None
+        if value < 0:
+            raise ConfigError(f"object height must not be negative, got {text}")
+        return value
+    out: dict[int, float] = {}
+    for part in s.split(","):
+        try:
+            k, v = part.split(":")
+            out[int(k)] = float(v)
+        except ValueError:
+            raise ConfigError(f"cannot read object height {part!r}: use ID:MM, e.g. 0:25,2:8") from None
+        if out[int(k)] < 0:
+            raise ConfigError(f"object height must not be negative, got {part!r}")
+    return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MeasureOptions:
+    """Everything that steers one measurement. All lengths in mm."""
+
+    marker_size_mm: float | None = DEFAULT_MARKER_SIZE_MM  # None: only a known board/mat
+    dictionary: str = DEFAULT_DICTIONARY
+    marker_id: int | None = None  # only this marker defines the plane
+    inverted: bool = False  # also look for white-on-black markers
+    corner_refinement: str = "edges"  # "edges", "apriltag", "subpix", "contour", "none"
+    max_pixels: int = DEFAULT_MAX_PIXELS
+    min_object_area_mm2: float = DEFAULT_MIN_OBJECT_AREA_MM2
+    working_size_px: int = DEFAULT_WORKING_SIZE_PX
+    object_height_mm: float | Mapping[int, float] | None = None
+    camera: object | None = None  # a CameraModel from a profile (photoruler.types.CameraModel)
+    board: str | None = None  # a named layout; None: recognise a known mat automatically
+    uncertainty_samples: int = 64
+    extra: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.marker_size_mm is not None and not self.marker_size_mm > 0:
+            raise ConfigError(
+                f"marker size must be a positive number of mm, got {self.marker_size_mm}"
+            )
+        if self.max_pixels < 1:
+            raise ConfigError(f"max pixels must be positive, got {self.max_pixels}")
+        if self.corner_refinement not in ("edges", "apriltag", "subpix", "contour", "none"):
+            raise ConfigError(
+                f"unknown corner refinement {self.corner_refinement!r}: "
+                "use edges, apriltag, subpix, contour or none"
+            )
+        if self.min_object_area_mm2 < 0:
+            raise ConfigError("minimum object area must not be negative")
+        if self.working_size_px < 200:
+            raise ConfigError("working size must be at least 200 px")
+        h = self.object_height_mm
+        if isinstance(h, int | float) and h < 0:
+            raise ConfigError(f"object height must not be negative, got {h}")

@@ -1,0 +1,172 @@
+"""Pure point geometry on the plane (foundation: numpy and cv2 only).
+
+Convention: points are ``(N, 2)`` float arrays of (x, y); in the plane frame they are mm,
+y pointing along the reference marker's left edge (down, as in an image).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .types import FloatArray
+
+
+def polygon_area(points: FloatArray) -> float:
+    """Unsigned shoelace area of a closed polygon.
+
+    Examples:
+        >>> polygon_area(np.array([[0, 0], [2, 0], [2, 3], [0, 3]], dtype=float))
+        6.0
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 3:
+        return 0.0
+    x, y = p[:, 0], p[:, 1]
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0)
+
+
+def perimeter(points: FloatArray) -> float:
+    """Length of the closed polyline through ``points``."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)))
+
+
+def convex_hull(points: FloatArray) -> FloatArray:
+    """Convex hull vertices (counter-clockwise in a y-down frame as cv2 returns them)."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 3:
+        return p.copy()
+    idx = cv2.convexHull(p.astype(np.float32), returnPoints=False).ravel()
+    return p[idx]
+
+
+def min_area_rect(points: FloatArray) -> tuple[FloatArray, float, float, float]:
+    """Minimum-area enclosing rectangle.
+
+    Returns:
+        (center (2,), length, width, angle_deg): length >= width; ``angle_deg`` is the long
+        side's direction against +x, in [0, 180), measured towards +y.
+
+    Examples:
+        >>> c, length, width, a = min_area_rect(np.array([[0, 0], [4, 0], [4, 1], [0, 1]], float))
+        >>> round(length, 6), round(width, 6), round(a, 6)
+        (4.0, 1.0, 0.0)
+    """
+    hull = convex_hull(points)
+    if len(hull) < 3:
+        p = np.asarray(points, dtype=np.float64)
+        d = p.max(axis=0) - p.min(axis=0)
+        return p.mean(axis=0), float(max(d)), float(min(d)), 0.0
+    # rotating calipers over hull edges, in float64 (cv2.minAreaRect works in float32)
+    edges = np.roll(hull, -1, axis=0) - hull
+    norms = np.linalg.norm(edges, axis=1)
+    keep = norms > 1e-12
+    us = edges[keep] / norms[keep, None]
+    vs = np.stack([-us[:, 1], us[:, 0]], axis=1)
+    pa = hull @ us.T  # (H, E)
+    pb = hull @ vs.T
+    amin, amax = pa.min(axis=0), pa.max(axis=0)
+    bmin, bmax = pb.min(axis=0), pb.max(axis=0)
+    k = int(np.argmin((amax - amin) * (bmax - bmin)))
+    u, v = us[k], vs[k]
+    a0, a1, b0, b1 = amin[k], amax[k], bmin[k], bmax[k]
+    la, lb = a1 - a0, b1 - b0
+    center = u * (a0 + a1) / 2 + v * (b0 + b1) / 2
+    long_dir = u if la >= lb else v
+    length, width = (la, lb) if la >= lb else (lb, la)
+    angle = float(np.degrees(np.arctan2(long_dir[1], long_dir[0]))) % 180.0
+    if angle >= 180.0 - 1e-9:
+        angle = 0.0
+    return np.asarray(center), float(length), float(width), angle
+
+
+def rect_corners(center: FloatArray, length: float, width: float, angle_deg: float) -> FloatArray:
+    """The 4 corners of a rectangle given as by :func:`min_area_rect`."""
+    a = np.radians(angle_deg)
+    u = np.array([np.cos(a), np.sin(a)])
+    v = np.array([-u[1], u[0]])
+    hl, hw = length / 2, width / 2
+    c = np.asarray(center, dtype=np.float64)
+    return np.array([c - hl * u - hw * v, c + hl * u - hw * v, c + hl * u + hw * v, c - hl * u + hw * v])
+
+
+def feret_diameters(points: FloatArray) -> tuple[float, float]:
+    """(max, min) caliper diameters of a point set.
+
+    Examples:
+        >>> mx, mn = feret_diameters(np.array([[0, 0], [3, 0], [3, 3], [0, 3]], float))
+        >>> round(mx, 6), round(mn, 6)
+        (4.242641, 3.0)
+    """
+    hull = convex_hull(points)
+    if len(hull) < 2:
+        return 0.0, 0.0
+    diff = hull[:, None, :] - hull[None, :, :]
+    fmax = float(np.sqrt((diff**2).sum(axis=2).max()))
+    if len(hull) < 3:
+        return fmax, 0.0
+    edges = np.roll(hull, -1, axis=0) - hull
+    norms = np.linalg.norm(edges, axis=1)
+    ok = norms > 1e-12
+    normals = np.stack([-edges[ok, 1], edges[ok, 0]], axis=1) / norms[ok, None]
+    proj = hull @ normals.T  # (H, E)
+    widths = proj.max(axis=0) - proj.min(axis=0)
+    return fmax, float(widths.min())
+
+
+def rigid_fit(src: FloatArray, dst: FloatArray) -> tuple[float, FloatArray]:
+    """Least-squares rotation + translation taking ``src`` onto ``dst`` (no scale).
+
+    Returns (theta_rad, translation (2,)) with ``dst ≈ R(theta) @ src + t``.
+    """
+    s = np.asarray(src, float)
+    d = np.asarray(dst, float)
+    cs, cd = s.mean(axis=0), d.mean(axis=0)
+    a, b = s - cs, d - cd
+    num = float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]))
+    den = float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
+    theta = float(np.arctan2(num, den))
+    r = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    return theta, cd - r @ cs
+
+
+def raise_to_plane(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float) -> FloatArray:
+    """Where points seen on z=0 lie if they really sit at ``height_mm`` (central projection).
+
+    A point at height h above plane point p is seen where the ray from the camera
+    centre C through it meets z=0. Inverting: the visible point q on z=0 belongs to
+    the point at plane position ``C + (q - C) * (H - h) / H`` with H the camera height.
+    """
+    c = np.asarray(camera_xyz_mm, float)
+    big_h = float(c[2])
+    k = (big_h - height_mm) / big_h
+    q = np.asarray(points_mm, float)
+    return c[None, :2] + (q - c[None, :2]) * k
+
+
+def project_from_height(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float) -> FloatArray:
+    """Where points at ``height_mm`` above plane points appear on z=0 (inverse of the above)."""
+    c = np.asarray(camera_xyz_mm, float)
+    big_h = float(c[2])
+    k = big_h / (big_h - height_mm)
+    q = np.asarray(points_mm, float)
+    return c[None, :2] + (q - c[None, :2]) * k
+
+
+def parallax_growth(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float) -> float:
+    """Fraction by which an object of this footprint and height reads too large.
+
+    The visible outline of a prism is the hull of its footprint and its top face as
+    projected onto the plane; the growth is taken on the min-area rectangle's sides
+    (the larger of the length and width growth).
+    """
+    p = np.asarray(points_mm, float)
+    top = project_from_height(p, camera_xyz_mm, height_mm)
+    _, l0, w0, _ = min_area_rect(p)
+    _, l1, w1, _ = min_area_rect(np.vstack([p, top]))
+    if w0 <= 0 or l0 <= 0:
+        return 0.0
+    return float(max(l1 / l0, w1 / w0) - 1.0)

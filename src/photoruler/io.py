@@ -1,0 +1,184 @@
+"""Stage 1, load: decode a photo into an 8-bit BGR array with EXIF orientation applied.
+
+JPEG, PNG, TIFF, WebP and BMP through Pillow; HEIC/HEIF when the ``heic`` extra
+(pillow-heif) is installed. Grayscale, RGBA (composited on white), palette and 16-bit
+images are converted. Unreadable, truncated or absurdly large inputs raise ImageReadError.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import DEFAULT_MAX_PIXELS
+from .errors import ImageReadError
+from .types import ExifInfo, ImageArray, LoadedImage
+
+_EXIF_IFD = 0x8769
+_TAG_ORIENTATION = 274
+_TAG_MAKE = 271
+_TAG_MODEL = 272
+_TAG_FOCAL = 37386
+_TAG_FOCAL_35 = 41989
+
+_heif_registered = False
+
+
+def _register_heif() -> None:
+    global _heif_registered
+    if _heif_registered:
+        return
+    _heif_registered = True
+    try:
+        from pillow_heif import register_heif_opener  # type: ignore[import-not-found]
+    except ImportError:
+        return
+    register_heif_opener()
+
+
+def _to_float(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return f if np.isfinite(f) and f > 0 else None
+
+
+def _read_exif(img: Any) -> ExifInfo:
+    try:
+        exif = img.getexif()
+    except Exception:  # a broken EXIF block must not stop a measurement
+        return ExifInfo()
+    if not exif:
+        return ExifInfo()
+    try:
+        sub = exif.get_ifd(_EXIF_IFD)
+    except Exception:
+        sub = {}
+    orientation = exif.get(_TAG_ORIENTATION, 1)
+    make = exif.get(_TAG_MAKE)
+    model = exif.get(_TAG_MODEL)
+    return ExifInfo(
+        orientation=int(orientation) if isinstance(orientation, int) else 1,
+        focal_length_mm=_to_float(sub.get(_TAG_FOCAL)),
+        focal_length_35mm=_to_float(sub.get(_TAG_FOCAL_35)),
+        make=str(make).strip("\x00 ") if make else None,
+        model=str(model).strip("\x00 ") if model else None,
+    )
+
+
+def _pil_to_bgr(img: Any) -> ImageArray:
+    mode = img.mode
+    if mode in ("I;16", "I;16B", "I;16L", "I"):
+        arr = np.asarray(img, dtype=np.float64)
+        top = 65535.0 if arr.max() > 255 else 255.0
+        gray = np.clip(arr * (255.0 / top) + 0.5, 0, 255).astype(np.uint8)
+        return np.ascontiguousarray(np.repeat(gray[:, :, None], 3, axis=2))
+    if mode == "F":
+        arr = np.asarray(img, dtype=np.float64)
+        top = 1.0 if arr.max() <= 1.0 else 255.0
+        gray = np.clip(arr * (255.0 / top) + 0.5, 0, 255).astype(np.uint8)
+        return np.ascontiguousarray(np.repeat(gray[:, :, None], 3, axis=2))
+    if mode in ("RGBA", "LA", "PA") or (mode == "P" and "transparency" in img.info):
+        from PIL import Image
+
+        rgba = img.convert("RGBA")
+        white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+        img = Image.alpha_composite(white, rgba).convert("RGB")
+    elif mode == "L":
+        gray = np.asarray(img, dtype=np.uint8)
+        return np.ascontiguousarray(np.repeat(gray[:, :, None], 3, axis=2))
+    elif mode != "RGB":
+        img = img.convert("RGB")
+    rgb = np.asarray(img, dtype=np.uint8)
+    return np.ascontiguousarray(rgb[:, :, ::-1])
+
+
+def decode_image(
+    data: bytes, *, source: str = "<bytes>", max_pixels: int = DEFAULT_MAX_PIXELS
+) -> LoadedImage:
+    """Decode image bytes; raise ImageReadError with a one-line reason on any failure."""
+    from PIL import Image, ImageOps, UnidentifiedImageError
+
+    _register_heif()
+    if len(data) == 0:
+        raise ImageReadError(f"cannot read image {source!r}: the file is empty")
+    Image.MAX_IMAGE_PIXELS = None  # photoruler applies its own, configurable limit below
+    try:
+        img = Image.open(_io.BytesIO(data))
+    except UnidentifiedImageError:
+        raise ImageReadError(f"cannot read image {source!r}: not an image file") from None
+    except Exception as e:  # Pillow raises many types on broken headers
+        raise ImageReadError(f"cannot read image {source!r}: {_one_line(e)}") from None
+    w, h = img.size
+    if w * h > max_pixels:
+        raise ImageReadError(
+            f"image {source!r} is {w}x{h} = {w * h / 1e6:.0f} MP, over the limit of "
+            f"{max_pixels / 1e6:.0f} MP; downscale it or raise --max-pixels"
+        )
+    if w < 16 or h < 16:
+        raise ImageReadError(f"image {source!r} is only {w}x{h} px; too small to measure")
+    try:
+        img.load()
+    except Exception as e:
+        reason = _one_line(e)
+        if "truncated" in reason.lower() or isinstance(e, OSError):
+            reason = f"the file is truncated or corrupt ({reason})"
+        raise ImageReadError(f"cannot read image {source!r}: {reason}") from None
+    exif = _read_exif(img)
+    try:
+        img = ImageOps.exif_transpose(img)
+    except Exception:
+        pass  # an unreadable orientation tag: keep the stored orientation
+    pixels = _pil_to_bgr(img)
+    return LoadedImage(pixels=pixels, source=source, exif=exif)
+
+
+def load_image(
+    path: str | os.PathLike[str], *, max_pixels: int = DEFAULT_MAX_PIXELS
+) -> LoadedImage:
+    """Read an image file (see :func:`decode_image`)."""
+    p = Path(path)
+    source = str(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise ImageReadError(f"cannot read image {source!r}: file not found") from None
+    except IsADirectoryError:
+        raise ImageReadError(f"cannot read image {source!r}: it is a directory") from None
+    except PermissionError:
+        raise ImageReadError(f"cannot read image {source!r}: permission denied") from None
+    except OSError as e:
+        raise ImageReadError(f"cannot read image {source!r}: {_one_line(e)}") from None
+    return decode_image(data, source=source, max_pixels=max_pixels)
+
+
+def from_array(pixels: Any, *, source: str = "<array>") -> LoadedImage:
+    """Wrap a NumPy image: (H, W) gray, (H, W, 3) BGR or (H, W, 4) BGRA; uint8, uint16 or float."""
+    arr = np.asarray(pixels)
+    if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (1, 3, 4)):
+        raise ImageReadError(f"cannot use array of shape {arr.shape} as an image")
+    if arr.dtype == np.uint16:
+        arr = (arr.astype(np.float64) / 257.0 + 0.5).astype(np.uint8)
+    elif arr.dtype.kind == "f":
+        top = 1.0 if float(np.nanmax(arr)) <= 1.0 else 255.0
+        arr = np.clip(np.nan_to_num(arr) * (255.0 / top) + 0.5, 0, 255).astype(np.uint8)
+    elif arr.dtype != np.uint8:
+        arr = np.clip(arr, 0, 255).astype(np.uint8)
+    if arr.ndim == 2:
+        arr = np.repeat(arr[:, :, None], 3, axis=2)
+    elif arr.shape[2] == 1:
+        arr = np.repeat(arr, 3, axis=2)
+    elif arr.shape[2] == 4:
+        alpha = arr[:, :, 3:4].astype(np.float64) / 255.0
+        arr = (arr[:, :, :3] * alpha + 255.0 * (1 - alpha) + 0.5).astype(np.uint8)
+    return LoadedImage(pixels=np.ascontiguousarray(arr), source=source)
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text or type(e).__name__

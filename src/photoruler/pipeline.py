@@ -1,0 +1,208 @@
+"""The one place that chains the stages: load -> markers -> plane -> segment -> measure.
+
+Every face (CLI, batch, Python API) calls :func:`measure_image` or :func:`measure_path`.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from . import io as image_io
+from .config import (
+    PARALLAX_REFERENCE_HEIGHT_MM,
+    PARALLAX_WARN_FRACTION,
+    SMALL_MARKER_PX,
+    MeasureOptions,
+)
+from .errors import MarkerNotFoundError
+from .geometry import parallax_growth
+from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
+from .markers import detect_markers, display_name, edge_residual_px, survey
+from .dimensions import measure_objects, with_uncertainty
+from .plane import fit_plane
+from .segment import segment_objects
+from .types import CameraModel, LoadedImage, Measurement, ObjectMeasurement, Plane
+from .uncertainty import object_uncertainty
+
+
+def _no_marker_message(image: LoadedImage, options: MeasureOptions) -> str:
+    rep = survey(image.pixels, dictionary=options.dictionary, inverted=options.inverted)
+    name = os.path.basename(image.source) if image.source != "<array>" else "the image"
+    want = display_name(options.dictionary)
+    if rep.others:
+        other, n = rep.others[0]
+        return (
+            f"no {want} marker in {name} — found {n} {other}; try --dict {other}"
+        )
+    hint = (
+        f"{rep.candidates} square(s) seen that did not decode: wrong dictionary, blurred, "
+        "or printed inverted (try --inverted)"
+        if rep.candidates
+        else "none seen: photograph the marker larger (at least ~40 px wide), sharper and fully in view"
+    )
+    return f"no {want} marker in {name} — {hint}"
+
+
+def measure_image(
+    image: LoadedImage | np.ndarray,
+    options: MeasureOptions | None = None,
+    *,
+    source: str | None = None,
+) -> Measurement:
+    """Measure every object in one decoded photo.
+
+    Raises:
+        MarkerNotFoundError: no marker of the requested dictionary (exit code 3).
+        CalibrationError: markers found but no usable plane.
+    """
+    t0 = time.perf_counter()
+    opts = options or MeasureOptions()
+    if not isinstance(image, LoadedImage):
+        image = image_io.from_array(image, source=source or "<array>")
+    elif source is not None:
+        image = LoadedImage(pixels=image.pixels, source=source, exif=image.exif)
+    pixels = image.pixels
+    ids = [opts.marker_id] if opts.marker_id is not None and opts.board is None else None
+    detections = detect_markers(
+        pixels,
+        dictionary=opts.dictionary,
+        inverted=opts.inverted,
+        refinement=opts.corner_refinement,
+    )
+    if ids is not None and detections and not any(d.id in ids for d in detections):
+        found = ", ".join(str(d.id) for d in detections)
+        raise MarkerNotFoundError(
+            f"no marker with id {opts.marker_id} in {image.source} (found id {found}); "
+            "check --marker-id"
+        )
+    if not detections:
+        raise MarkerNotFoundError(_no_marker_message(image, opts))
+    layout = None
+    if opts.board is not None:
+        layout = get_layout(opts.board, opts.dictionary)
+    elif opts.marker_id is None:
+        layout = find_layout([d.id for d in detections], opts.dictionary, strict=False)
+    sigma_px, _ = edge_residual_px(pixels, max(detections, key=lambda d: d.side_px).corners_px)
+    camera = opts.camera if isinstance(opts.camera, CameraModel) else None
+    plane = fit_plane(
+        detections,
+        marker_size_mm=opts.marker_size_mm,
+        image_size_px=image.size_px,
+        reference_id=opts.marker_id,
+        layout=layout,
+        camera=camera,
+        exif=image.exif,
+        corner_sigma_px=float(np.clip(sigma_px / 3.0, 0.02, 2.0)),
+    )
+    search = None
+    if plane.method == "board" and plane.board in MAT_FREE_AREA_MM:
+        x0, y0, x1, y1 = MAT_FREE_AREA_MM[plane.board]
+        search = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+    regions, _ = segment_objects(
+        pixels,
+        plane,
+        working_size_px=opts.working_size_px,
+        min_area_mm2=opts.min_object_area_mm2,
+        search_polygon_mm=search,
+    )
+    objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
+    objects, warnings = _judge(objects, plane, detections_px=[d.side_px for d in detections], opts=opts)
+    return Measurement(
+        image=image.source,
+        image_size_px=image.size_px,
+        plane=plane,
+        objects=tuple(objects),
+        warnings=tuple(warnings),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _judge(
+    objects: list[ObjectMeasurement],
+    plane: Plane,
+    *,
+    detections_px: list[float],
+    opts: MeasureOptions,
+) -> tuple[list[ObjectMeasurement], list[str]]:
+    """Attach uncertainties and flags, and collect the photo's warnings."""
+    warnings = list(plane.warnings)
+    ref_sides = [
+        float(np.mean(np.linalg.norm(np.roll(m.corners_px, -1, 0) - m.corners_px, axis=1)))
+        for m in plane.markers
+        if m.reference
+    ]
+    if ref_sides and max(ref_sides) < SMALL_MARKER_PX:
+        warnings.append(
+            f"the marker is only {max(ref_sides):.0f} px wide (under {SMALL_MARKER_PX:.0f} px): "
+            "expect larger errors; photograph it closer or print it larger"
+        )
+    cov = plane.coverage_mm
+    centre = cov.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(cov - centre, axis=1))) if len(cov) else 1.0
+    out: list[ObjectMeasurement] = []
+    worst_parallax = 0.0
+    heights = opts.object_height_mm
+    for o in objects:
+        flags: list[str] = []
+        if o.touches_border:
+            warnings.append(f"object {o.id} touches the image border: its size is cut off")
+        far = float(np.max(np.linalg.norm(o.contour_mm - centre, axis=1)))
+        if far > 5.0 * radius and plane.method == "homography":
+            flags.append("outside_markers")
+            warnings.append(
+                f"object {o.id} reaches {far:.0f} mm from the marker, {far / radius:.0f}x the "
+                "marker's reach: errors grow with distance; use a bigger marker, several, or a mat"
+            )
+        given = heights.get(o.id) if isinstance(heights, Mapping) else heights
+        if plane.pose is not None and not given:
+            g = parallax_growth(o.contour_mm, plane.pose.center_mm, PARALLAX_REFERENCE_HEIGHT_MM)
+            worst_parallax = max(worst_parallax, g)
+        sigma = object_uncertainty(o, plane)
+        out.append(with_uncertainty(o, sigma, tuple(flags)))
+    if plane.pose is not None and worst_parallax > PARALLAX_WARN_FRACTION:
+        src = plane.camera.focal_source if plane.camera else "assumed"
+        warnings.append(
+            f"view is steep or close (camera ~{plane.pose.height_mm:.0f} mm above the plane, "
+            f"{plane.pose.tilt_deg:.0f}° from straight down, focal length {src}): a "
+            f"{PARALLAX_REFERENCE_HEIGHT_MM:.0f} mm-thick object here would read up to "
+            f"{100 * worst_parallax:.0f} % too large; give --object-height for thick objects"
+        )
+    if not objects:
+        warnings.append("no object found on the sheet")
+    return out, warnings
+
+
+def measure_path(path: str | os.PathLike[str], options: MeasureOptions | None = None) -> Measurement:
+    """Load a photo from disk and measure it."""
+    opts = options or MeasureOptions()
+    img = image_io.load_image(path, max_pixels=opts.max_pixels)
+    return measure_image(img, opts)
+
+
+def measure(
+    image: str | os.PathLike[str] | np.ndarray | LoadedImage,
+    marker_size_mm: float | None = 50.0,
+    dictionary: str = "DICT_5X5_50",
+    **options: Any,
+) -> Measurement:
+    """Measure the objects in a photo (a path, a BGR/gray NumPy array or a LoadedImage).
+
+    Keyword options are those of :class:`photoruler.config.MeasureOptions`
+    (``marker_id``, ``inverted``, ``object_height_mm``, ``corner_refinement``, ...).
+
+    Examples:
+        >>> from photoruler.synth import demo_scene, render
+        >>> img, truth = render(demo_scene())
+        >>> m = measure(img, marker_size_mm=50, dictionary="DICT_5X5_50")
+        >>> len(m.objects) == len(truth.objects)
+        True
+    """
+    opts = MeasureOptions(marker_size_mm=marker_size_mm, dictionary=dictionary, **options)
+    if isinstance(image, str | os.PathLike):
+        return measure_path(image, opts)
+    return measure_image(image, opts)

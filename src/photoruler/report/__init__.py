@@ -1,0 +1,1 @@
+"""Turn a Measurement into documents and pictures (JSON, CSV, annotated image, outlines)."""

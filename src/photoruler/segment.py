@@ -1,0 +1,448 @@
+"""Stage 4, segment: find the objects lying on a homogeneous background (paper, a plain table).
+
+Convention: points (x, y) in pixels of the loaded image, integer = pixel centre.
+
+Method (see the README's "How it works"):
+1. On a working copy (long side ``working_size_px``) take the log of each colour channel, so
+   that an illumination change (uneven light, a shadow) is an additive offset and an edge's
+   strength is its *relative* contrast, the same in bright and dim parts of the sheet.
+2. Canny with hysteresis on the strongest channel's gradient. Object edges are steps, only
+   as wide as the lens blur; a soft shadow's penumbra spreads the same darkening over
+   millimetres, so its gradient stays far below the thresholds and it never becomes an edge.
+3. The regions between edges are labelled; the ones around the reference marker's white
+   quiet zone are paper, and a smooth illumination model fitted to them classifies every
+   other region as paper (a region cut off by an object) or not. Shadows sit inside paper
+   regions (no edge separates them from lit paper) and so never swell an object.
+4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
+   the markers; specks are dropped by a minimum area in mm² on the plane.
+5. Each object's outline is refined at full resolution: along the outline's normal, the
+   outermost 50 % crossing between the paper level and the object level, sub-pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .types import FloatArray, ObjectRegion, Plane, apply_homography
+
+CANNY_HIGH = 0.20  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
+CANNY_LOW = 0.09
+MIN_OUTLINE_EDGE = 0.75 * CANNY_HIGH  # median edge strength along a real object's outline
+PAPER_TOLERANCE = 0.065  # max |log colour - paper model| of a region that is still paper
+_LOG_OFFSET = 4.0
+OFFSET_SMOOTH_POINTS = 1.0  # sigma of the outline smoothing, in points (~1 working px apart)
+_PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentDebug:
+    """Intermediate images of a segmentation, for --debug and tests."""
+
+    scale: float
+    edges: np.ndarray
+    paper: np.ndarray
+    objects: np.ndarray
+
+
+def _log_image(img: np.ndarray) -> np.ndarray:
+    return np.log(img.astype(np.float32) + _LOG_OFFSET)
+
+
+def _gradients(logimg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """dx, dy (int16, x1000) of the channel with the largest gradient, and that magnitude."""
+    sm = cv2.GaussianBlur(logimg, (0, 0), 1.0)
+    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3)
+    mag2 = gx * gx + gy * gy
+    if mag2.ndim == 3:
+        best_x, best_y, best = gx[..., 0], gy[..., 0], mag2[..., 0]
+        for c in range(1, mag2.shape[2]):
+            sel = mag2[..., c] > best
+            best_x = np.where(sel, gx[..., c], best_x)
+            best_y = np.where(sel, gy[..., c], best_y)
+            best = np.maximum(best, mag2[..., c])
+        gx, gy, mag2 = best_x, best_y, best
+    dx = np.clip(gx * 1000.0, -32767, 32767).astype(np.int16)
+    dy = np.clip(gy * 1000.0, -32767, 32767).astype(np.int16)
+    return dx, dy, np.sqrt(mag2)
+
+
+def _poly_terms(x: np.ndarray, y: np.ndarray, w: int, h: int) -> np.ndarray:
+    u = x / w - 0.5
+    v = y / h - 0.5
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v, u**3, v**3, u * u * v, u * v * v], axis=1)
+
+
+def _fit_paper_model(
+    logimg: np.ndarray, mask: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, float]:
+    """Smooth per-channel model of the paper's log colour (cubic in x, y), robust to shadows."""
+    h, w = mask.shape
+    step = max(1, int(np.sqrt(h * w / 60000)))
+    ys, xs = np.nonzero(mask[::step, ::step])
+    ys, xs = ys * step, xs * step
+    if len(xs) > 30000:
+        pick = rng.choice(len(xs), 30000, replace=False)
+        xs, ys = xs[pick], ys[pick]
+    a = _poly_terms(xs.astype(np.float64), ys.astype(np.float64), w, h)
+    vals = logimg[ys, xs].astype(np.float64)  # (n, 3)
+    coef = np.zeros((a.shape[1], vals.shape[1]))
+    keep = np.ones(len(xs), dtype=bool)
+    resid = np.zeros_like(vals)
+    for _ in range(4):
+        coef, *_ = np.linalg.lstsq(a[keep], vals[keep], rcond=None)
+        resid = vals - a @ coef
+        # shadows and stains only darken: trim low outliers harder than high ones
+        lum = resid.mean(axis=1)
+        s = 1.4826 * np.median(np.abs(lum[keep])) + 1e-3
+        keep = (lum > -2.5 * s) & (lum < 4 * s)
+        if keep.sum() < 50:
+            break
+    spread = float(np.median(np.abs(resid[keep].mean(axis=1)))) * 1.4826 if keep.any() else 0.05
+    return coef, spread
+
+
+def _model_image(coef: np.ndarray, w: int, h: int) -> np.ndarray:
+    """The paper model evaluated on the whole (h, w) image (coarse grid, bilinear)."""
+    gw, gh = max(2, w // 8), max(2, h // 8)
+    xs = (np.arange(gw) + 0.5) * (w / gw) - 0.5
+    ys = (np.arange(gh) + 0.5) * (h / gh) - 0.5
+    gx, gy = np.meshgrid(xs, ys)
+    vals = _poly_terms(gx.ravel(), gy.ravel(), w, h) @ coef
+    grid = vals.reshape(gh, gw, -1).astype(np.float32)
+    return np.asarray(cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR))
+
+
+def segment_objects(
+    image: np.ndarray,
+    plane: Plane,
+    *,
+    working_size_px: int = 1600,
+    min_area_mm2: float = 20.0,
+    search_polygon_mm: FloatArray | None = None,
+    debug: bool = False,
+) -> tuple[list[ObjectRegion], SegmentDebug | None]:
+    """Segment the objects lying on the plane.
+
+    Args:
+        image: (H, W, 3) BGR uint8, the loaded photo.
+        plane: the fitted plane (its markers are masked out; areas are judged in mm²).
+        working_size_px: long side of the working copy the regions are found on.
+        min_area_mm2: smaller regions are specks, not objects.
+        search_polygon_mm: only look inside this polygon on the plane (a mat's free area).
+        debug: also return the intermediate masks.
+
+    Returns:
+        (objects, debug) — objects sorted by area, largest first, ids 0..n-1.
+    """
+    full_h, full_w = image.shape[:2]
+    f = max(full_w, full_h) / float(working_size_px)
+    if f > 1.0:
+        small = cv2.resize(
+            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
+        )
+        f = full_w / small.shape[1]
+    else:
+        small, f = image, 1.0
+    h, w = small.shape[:2]
+
+    def to_small(p: FloatArray) -> FloatArray:
+        return (np.asarray(p, float) + 0.5) / f - 0.5
+
+    def to_full(p: FloatArray) -> FloatArray:
+        return (np.asarray(p, float) + 0.5) * f - 0.5
+
+    logimg = _log_image(small)
+    dx, dy, mag = _gradients(logimg)
+    edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
+    band = cv2.dilate(edges, np.ones((3, 3), np.uint8))
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
+        (band == 0).astype(np.uint8), connectivity=4
+    )
+
+    # markers (with a margin of one module) are never objects
+    marker_mask = np.zeros((h, w), np.uint8)
+    seed_pts: list[FloatArray] = []
+    for m in plane.markers:
+        c_mm = m.corners_mm
+        side = float(np.mean(np.linalg.norm(np.roll(c_mm, -1, 0) - c_mm, axis=1)))
+        ctr = c_mm.mean(axis=0)
+        grown = ctr + (c_mm - ctr) * (1.0 + 2 * 0.16)
+        poly = to_small(plane.to_image(grown))
+        cv2.fillPoly(marker_mask, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+        # seed points inside the quiet zone: half a module (~0.07 side) beyond the black square
+        gap = max(0.08 * side, 6.0 * plane.mm_per_px)
+        ring = ctr + (c_mm - ctr) * (1.0 + 2 * gap / side)
+        t = np.linspace(0, 1, 9, endpoint=False)
+        pts_mm = np.concatenate([ring[k] + t[:, None] * (ring[(k + 1) % 4] - ring[k]) for k in range(4)])
+        seed_pts.append(to_small(plane.to_image(pts_mm)))
+    seeds = np.concatenate(seed_pts) if seed_pts else np.zeros((0, 2))
+    inside = (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
+    seeds = np.round(seeds[inside]).astype(int)
+    seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.zeros(0, int)
+    seed_labels = seed_labels[seed_labels > 0]
+    paper_labels: set[int] = set()
+    if len(seed_labels):
+        vals, counts = np.unique(seed_labels, return_counts=True)
+        paper_labels.add(int(vals[np.argmax(counts)]))
+    if not paper_labels:
+        # no quiet zone visible: take the largest bright region as paper
+        bright = [
+            (int(stats[i, cv2.CC_STAT_AREA]), i)
+            for i in range(1, n_lab)
+            if stats[i, cv2.CC_STAT_AREA] > 0.01 * h * w
+        ]
+        if bright:
+            paper_labels.add(max(bright)[1])
+    rng = np.random.default_rng(0)
+    seed_lut = np.zeros(n_lab, dtype=bool)
+    seed_lut[list(paper_labels)] = True
+    seed_mask = seed_lut[labels] if paper_labels else np.ones((h, w), bool)
+    coef, spread = _fit_paper_model(logimg, seed_mask, rng)
+
+    # classify every region by its median colour against the paper model at its centre
+    tol = max(PAPER_TOLERANCE, 3.0 * spread)
+    is_paper = np.zeros(n_lab, dtype=bool)
+    for i in paper_labels:
+        is_paper[i] = True
+    min_region = max(12, int(0.00002 * h * w))
+    model = _model_image(coef, w, h)
+    resid = (logimg - model).reshape(-1, logimg.shape[2])
+    lab_flat = labels.ravel()
+    counts = np.bincount(lab_flat, minlength=n_lab).astype(np.float64)
+    counts[counts == 0] = 1
+    means = np.stack(
+        [np.bincount(lab_flat, weights=resid[:, c], minlength=n_lab) / counts for c in range(resid.shape[1])],
+        axis=1,
+    )
+    small_enough = stats[:, cv2.CC_STAT_AREA] >= min_region
+    is_paper |= small_enough & (np.max(np.abs(means), axis=1) < tol)
+    is_paper[0] = False
+    paper = is_paper[labels]
+    paper &= marker_mask == 0
+
+    # the sheet: convex hull of the paper around the marker (the table outside is not searched;
+    # a bright patch of a table must not stretch the sheet over it)
+    big = seed_lut.copy() if paper_labels else is_paper & (stats[:, cv2.CC_STAT_AREA] > 0.002 * h * w)
+    # only pixels that look like paper themselves, and the largest solid piece of them: a
+    # region that leaked into the table through a gap in the sheet's edge is cut off again
+    pix_ok = np.max(np.abs(logimg - model), axis=2) < 2.0 * tol
+    big_mask = (big[labels] & pix_ok).astype(np.uint8)
+    big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
+    n_b, lab_b, st_b, _ = cv2.connectedComponentsWithStats(big_mask, connectivity=4)
+    if n_b > 1:
+        big_mask = (lab_b == 1 + int(np.argmax(st_b[1:, cv2.CC_STAT_AREA]))).astype(np.uint8)
+    sheet = np.zeros((h, w), np.uint8)
+    cnts, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if cnts:
+        hull = cv2.convexHull(np.concatenate(cnts))
+        cv2.fillPoly(sheet, [hull], 1)
+        sheet = cv2.erode(sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1)
+    else:
+        sheet[:] = 1
+
+    if search_polygon_mm is not None:
+        area = np.zeros((h, w), np.uint8)
+        poly = to_small(plane.to_image(_densify(np.asarray(search_polygon_mm, float), 5.0)))
+        cv2.fillPoly(area, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+        sheet &= area
+    obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+    obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
+    cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+
+    # an object is enclosed by real edges; a blob cut out of a shadow by noise is not
+    mag_near = cv2.dilate(mag, np.ones((5, 5), np.uint8))
+    gray_full = image  # refinement samples the full-resolution colour image
+    regions: list[tuple[float, FloatArray, bool, float]] = []
+    border = 2
+    for c in cnts:
+        if len(c) < 8:
+            continue
+        pts_small = c.reshape(-1, 2).astype(np.float64)
+        area_mm2 = _area_mm2(plane, to_full(pts_small))
+        if area_mm2 < min_area_mm2:
+            continue
+        ci = np.clip(np.round(pts_small).astype(int), 0, [w - 1, h - 1])
+        if float(np.median(mag_near[ci[:, 1], ci[:, 0]])) < MIN_OUTLINE_EDGE:
+            continue
+        x0, y0 = pts_small.min(axis=0)
+        x1, y1 = pts_small.max(axis=0)
+        touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
+        refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f)
+        regions.append((area_mm2, refined, touches, sharp))
+    regions.sort(key=lambda r: -r[0])
+    out = [
+        ObjectRegion(id=k, contour_px=r[1], touches_border=r[2], edge_sharpness_px=r[3])
+        for k, r in enumerate(regions)
+    ]
+    dbg = SegmentDebug(scale=f, edges=edges, paper=paper, objects=obj) if debug else None
+    return out, dbg
+
+
+def _densify(poly: FloatArray, step: float) -> FloatArray:
+    """Closed polygon with extra vertices every ``step`` (so it stays exact after a homography)."""
+    out = []
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + np.linspace(0, 1, n, endpoint=False)[:, None] * (b - a))
+    return np.concatenate(out)
+
+
+def _area_mm2(plane: Plane, pts_px: FloatArray) -> float:
+    mm = apply_homography(plane.image_to_plane, pts_px)
+    x, y = mm[:, 0], mm[:, 1]
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2)
+
+
+def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
+    n = len(pts)
+    if n < 5 or sigma <= 0:
+        return pts
+    r = int(np.ceil(3 * sigma))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    ext = np.concatenate([pts[-r:], pts, pts[:r]])
+    xs = np.convolve(ext[:, 0], k, mode="valid")
+    ys = np.convolve(ext[:, 1], k, mode="valid")
+    return np.stack([xs, ys], axis=1)[:n]
+
+
+def refine_outline(image: np.ndarray, pts_px: FloatArray, *, scale: float) -> tuple[FloatArray, float]:
+    """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
+
+    ``pts_px`` is a closed outline (full-resolution pixels) found on an image ``scale`` times
+    smaller, lying up to ~2 working pixels outside the edge. Returns the refined outline and
+    the median edge width (10-90 %, in px).
+    """
+    pts = _smooth_closed(np.asarray(pts_px, float), 1.0)
+    n = len(pts)
+    tang = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
+    tn = np.linalg.norm(tang, axis=1)
+    tn[tn == 0] = 1.0
+    tang /= tn[:, None]
+    # outward normal: for the orientation cv2 gives (positive area in y-down), right-hand side
+    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
+    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
+    if area2 < 0:
+        normal = -normal
+    reach_out = 2.0 * scale + 2.0
+    reach_in = 4.0 * scale + 3.0
+    ds = 0.25 if scale <= 2 else 0.5
+    s = np.arange(-reach_in, reach_out + 1e-9, ds)  # negative = inside
+    grid = pts[:, None, :] + s[None, :, None] * normal[:, None, :]
+    g32 = grid.astype(np.float32)
+    samp = cv2.remap(
+        image,
+        np.ascontiguousarray(g32[:, :, 0]),
+        np.ascontiguousarray(g32[:, :, 1]),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+    lin = samp.reshape(n, len(s), -1).astype(np.float64)
+    q = max(2, int(round(1.0 * scale / ds)))
+    outside = np.median(lin[:, -q:, :], axis=1)  # (n, 3)
+    inside = np.median(lin[:, :q, :], axis=1)
+    # the channel with the largest relative contrast decides; the crossing itself is found in
+    # linear intensity, where a blurred or anti-aliased step crosses 50 % exactly at the edge
+    rel = np.log(inside + _LOG_OFFSET) - np.log(outside + _LOG_OFFSET)
+    ch = np.argmax(np.abs(rel), axis=1)
+    rows = np.arange(n)
+    c_sel = (inside - outside)[rows, ch]
+    p_sel = lin[rows, :, ch]  # (n, len(s))
+    # orient every profile so that it rises from the object to the paper
+    o = p_sel * np.sign(-c_sel)[:, None]
+    ok = np.abs(rel[rows, ch]) > 0.05
+    offset, width = _edge_offsets(o, s, ds, scale, c_sel, ok)
+    good = np.isfinite(offset)
+    if good.sum() < 3:
+        return np.asarray(pts_px, float), float(scale)
+    # fill failed points from their neighbours (circularly)
+    idx = np.arange(n)
+    offset = np.interp(idx, idx[good], offset[good], period=n)
+    # The min-area rectangle and the Feret diameters rest on the outline's extreme points, so
+    # per-point noise would read as extra size: wild points are pulled back to their
+    # neighbours (median), then the offsets are smoothed along the outline.
+    offset = _circular_median(offset, 2)
+    refined = _smooth_closed(pts + offset[:, None] * normal, OFFSET_SMOOTH_POINTS)
+    sharp = float(np.nanmedian(width)) if np.isfinite(width).any() else float(scale)
+    return refined, sharp
+
+
+def _edge_offsets(
+    o: np.ndarray, s: np.ndarray, ds: float, scale: float, contrast: np.ndarray, ok: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel edge position along each profile (rows of ``o``, rising object -> paper).
+
+    ``R(s) = o(s + a) - o(s - a)`` is the rise across a short window (a ~ one pixel): it
+    averages the noise away and, for a blurred or anti-aliased step, is symmetric about the
+    edge whatever the blur. The edge is the outermost peak of R that climbs at least half
+    the object/paper contrast (an object's wall, texture or print never lies outside its
+    outline; a noise wiggle or a soft shadow never climbs that much in a pixel), located at
+    the centroid of its lobe. Returns (offsets, edge widths as 1-sigma in px).
+    """
+    # neighbouring profiles are nearly parallel: averaging them along the outline halves the
+    # noise before any edge is looked for
+    kern = np.array([1.0, 2.0, 3.0, 2.0, 1.0]) / 9.0
+    if len(o) >= 7:
+        ext = np.concatenate([o[-2:], o, o[:2]])
+        o = sum(kern[i] * ext[i : i + len(o)] for i in range(5))
+    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok)
+    again = ok & ~np.isfinite(offset)
+    if again.any():  # a blurred edge: a wider window
+        o2, w2 = _edge_pass(o[again], s, ds, max(2.0, 1.6 * scale), np.abs(contrast[again]), ok[again])
+        offset[again], width[again] = o2, w2
+    return offset, width
+
+
+def _edge_pass(
+    o: np.ndarray, s: np.ndarray, ds: float, half_window_px: float, contrast: np.ndarray, ok: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    n, k = o.shape
+    m = max(2, int(round(half_window_px / ds)))
+    r = np.full_like(o, -1e30)
+    r[:, m : k - m] = o[:, 2 * m :] - o[:, : k - 2 * m]
+    rmax = r.max(axis=1)
+    ok = ok & (rmax >= 0.3 * contrast)
+    need = np.maximum(0.6 * rmax, 0.25 * contrast)
+    peak = np.zeros_like(o, dtype=bool)
+    peak[:, 1:-1] = (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:]) & (r[:, 1:-1] > need[:, None])
+    has = peak.any(axis=1) & ok
+    rows = np.arange(n)
+    j = (k - 1) - np.argmax(peak[:, ::-1], axis=1)
+    rpk = r[rows, j]
+    thr = 0.5 * rpk
+    above = r > thr[:, None]
+    breaks = np.cumsum(~above, axis=1)
+    lobe = above & (breaks == breaks[rows, j][:, None])
+    wgt = np.where(lobe, r - thr[:, None], 0.0)
+    tot = wgt.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        offset = np.where(has & (tot > 0), (wgt * s[None, :]).sum(axis=1) / tot, np.nan)
+        var = (wgt * (s[None, :] - offset[:, None]) ** 2).sum(axis=1) / tot
+    # lobe rms -> edge sigma: remove the window's own spread (uniform over 2a)
+    a_px = m * ds
+    sig2 = np.maximum(var * 2.5 - a_px**2 / 3.0, 0.04)
+    return offset, np.where(np.isfinite(offset), np.sqrt(sig2), np.nan)
+
+
+def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
+    """Circular Gaussian smoothing of a closed sequence."""
+    n = len(v)
+    if sigma <= 0 or n < 5:
+        return v
+    r = min(int(np.ceil(3 * sigma)), n // 2 - 1)
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    ext = np.concatenate([v[-r:], v, v[:r]])
+    return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
+
+
+def _circular_median(v: np.ndarray, half: int) -> np.ndarray:
+    n = len(v)
+    ext = np.concatenate([v[-half:], v, v[:half]])
+    win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
+    return np.asarray(np.median(win, axis=1))[:n]

@@ -1,0 +1,349 @@
+"""Small frozen dataclasses passed between the stages.
+
+Convention (everywhere in photoruler):
+    * points are ``(x, y)``; image points are in pixels of the image *as loaded* (after EXIF
+      rotation), integer coordinates are pixel centres, the origin is the top-left pixel's centre;
+    * plane points are in millimetres in the reference frame: its origin is the reference marker's
+      top-left corner, x runs along the marker's top edge (TL -> TR), y along its left edge
+      (TL -> BL); a ``z`` coordinate, where one appears, is the height above the plane, positive
+      towards the camera;
+    * a homography is named for the direction it maps: ``image_to_plane`` maps pixels to mm;
+    * marker corners are in OpenCV order TL, TR, BR, BL of the marker as printed.
+
+Stages only talk to each other through these types; nothing here imports a stage.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    pass
+
+FloatArray = NDArray[np.float64]
+ImageArray = NDArray[np.uint8]
+
+
+def as_points(name: str, value: Any, n: int | None = None) -> FloatArray:
+    """Return ``value`` as a read-only ``(N, 2)`` float64 array, or raise ConfigError.
+
+    Examples:
+        >>> as_points("p", [[0, 0], [1, 2]]).shape
+        (2, 2)
+    """
+    arr = np.array(value, dtype=np.float64)
+    if arr.size == 0:
+        arr = arr.reshape(0, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
+        want = f"({n}, 2)" if n is not None else "(N, 2)"
+        raise ConfigError(f"{name} must be a {want} array of (x, y), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} holds non-finite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def as_matrix(name: str, value: Any, shape: tuple[int, ...]) -> FloatArray:
+    """Return ``value`` as a read-only float64 array of the given shape, or raise ConfigError."""
+    arr = np.array(value, dtype=np.float64)
+    if arr.shape != shape:
+        raise ConfigError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} holds non-finite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def apply_homography(h: FloatArray, points: FloatArray) -> FloatArray:
+    """Map ``(N, 2)`` points through the 3x3 homography ``h``; ``(0, 2)`` maps to ``(0, 2)``.
+
+    Examples:
+        >>> apply_homography(np.diag([2.0, 2.0, 1.0]), np.array([[1.0, 1.5]])).tolist()
+        [[2.0, 3.0]]
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        return pts.copy()
+    hom = pts @ h[:, :2].T + h[:, 2]
+    return hom[:, :2] / hom[:, 2:3]
+
+
+@dataclass(frozen=True, slots=True)
+class ExifInfo:
+    """What the photo's EXIF says about its camera (all optional)."""
+
+    orientation: int = 1
+    focal_length_mm: float | None = None
+    focal_length_35mm: float | None = None
+    make: str | None = None
+    model: str | None = None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LoadedImage:
+    """A decoded photo: ``pixels`` is ``(H, W, 3)`` BGR uint8, EXIF orientation already applied."""
+
+    pixels: ImageArray
+    source: str = "<array>"
+    exif: ExifInfo = field(default_factory=ExifInfo)
+
+    def __post_init__(self) -> None:
+        px = self.pixels
+        if not (isinstance(px, np.ndarray) and px.dtype == np.uint8 and px.ndim == 3):
+            raise ConfigError("LoadedImage.pixels must be an (H, W, 3) uint8 array")
+        if px.shape[2] != 3:
+            raise ConfigError(f"LoadedImage.pixels must have 3 channels, got {px.shape[2]}")
+
+    @property
+    def size_px(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return (int(self.pixels.shape[1]), int(self.pixels.shape[0]))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class MarkerDetection:
+    """One detected marker, before any plane is known."""
+
+    id: int
+    dictionary: str
+    corners_px: FloatArray  # (4, 2): TL, TR, BR, BL of the marker as printed
+    refinement: str = "none"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
+
+    @property
+    def side_px(self) -> float:
+        """Mean length of the four sides in pixels."""
+        c = self.corners_px
+        return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BoardLayout:
+    """A known arrangement of markers on one sheet (a printed mat or board).
+
+    ``corners_mm`` maps marker id to its ``(4, 2)`` corners in the board's own frame (mm).
+    """
+
+    name: str
+    dictionary: str
+    corners_mm: Mapping[int, FloatArray]
+    paper_size_mm: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        checked = {int(k): as_points(f"corners_mm[{k}]", v, 4) for k, v in self.corners_mm.items()}
+        if not checked:
+            raise ConfigError("a board layout needs at least one marker")
+        object.__setattr__(self, "corners_mm", checked)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraModel:
+    """Pinhole intrinsics (pixels of the loaded image) and optional OpenCV distortion."""
+
+    focal_px: float
+    principal_px: tuple[float, float]
+    focal_source: str  # "profile", "exif", "exif-35mm", "homography" or "assumed"
+    distortion: tuple[float, ...] = ()
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.focal_px) and self.focal_px > 0):
+            raise ConfigError(f"focal length must be a positive number of pixels, got {self.focal_px}")
+
+    @property
+    def matrix(self) -> FloatArray:
+        """The 3x3 camera matrix K."""
+        cx, cy = self.principal_px
+        return np.array([[self.focal_px, 0, cx], [0, self.focal_px, cy], [0, 0, 1]], dtype=float)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CameraPose:
+    """Where the camera is relative to the plane.
+
+    ``rotation`` and ``translation`` map plane points (x, y, -z) ... expressed in the plane frame
+    with z up to camera coordinates: ``X_cam = R @ [x, y, -z] + t``. ``center_mm`` is the camera
+    centre in the plane frame with z = height above the plane (positive).
+    """
+
+    rotation: FloatArray  # (3, 3)
+    translation: FloatArray  # (3,)
+    center_mm: FloatArray  # (3,)
+    tilt_deg: float  # angle between the optical axis and the plane's normal
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rotation", as_matrix("rotation", self.rotation, (3, 3)))
+        object.__setattr__(self, "translation", as_matrix("translation", self.translation, (3,)))
+        object.__setattr__(self, "center_mm", as_matrix("center_mm", self.center_mm, (3,)))
+
+    @property
+    def height_mm(self) -> float:
+        """Camera's distance from the plane, along the plane's normal."""
+        return float(self.center_mm[2])
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PlaneMarker:
+    """A detected marker placed on the fitted plane."""
+
+    id: int
+    dictionary: str
+    corners_px: FloatArray  # (4, 2)
+    corners_mm: FloatArray  # (4, 2), measured through the plane's homography
+    size_mm: float | None  # nominal printed side, None when unknown
+    reference: bool  # whether its corners defined the plane
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
+        object.__setattr__(self, "corners_mm", as_points("corners_mm", self.corners_mm, 4))
+
+    @property
+    def sides_mm(self) -> FloatArray:
+        """Lengths of the sides TL-TR, TR-BR, BR-BL, BL-TL in mm."""
+        c = self.corners_mm
+        return np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+
+    @property
+    def center_mm(self) -> FloatArray:
+        """Intersection of the diagonals, in mm."""
+        return np.asarray(self.corners_mm.mean(axis=0))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Plane:
+    """The fitted marker plane: maps image pixels to millimetres on it."""
+
+    image_to_plane: FloatArray  # (3, 3): px -> mm
+    markers: tuple[PlaneMarker, ...]
+    method: str  # "homography" (markers of known size) or "board" (a known layout)
+    reprojection_error_px: float  # RMS over all fitted corner points
+    points_used: int
+    mm_per_px: float  # local scale at the reference marker(s)
+    coverage_mm: FloatArray  # (N, 2) convex hull of the points that defined the plane
+    corner_sigma_px: float = 0.1  # estimated 1-sigma noise of one corner, pixels
+    camera: CameraModel | None = None
+    pose: CameraPose | None = None
+    board: str | None = None
+    scale_xy: tuple[float, float] | None = None  # fitted x/y scale of the print (1.0 = exact)
+    covariance: FloatArray | None = None  # (8, 8) covariance of image_to_plane's entries
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "image_to_plane", as_matrix("image_to_plane", self.image_to_plane, (3, 3))
+        )
+        object.__setattr__(self, "coverage_mm", as_points("coverage_mm", self.coverage_mm))
+
+    @property
+    def plane_to_image(self) -> FloatArray:
+        """Inverse homography: mm -> px."""
+        return np.linalg.inv(self.image_to_plane)
+
+    def to_plane(self, points_px: FloatArray) -> FloatArray:
+        """Map ``(N, 2)`` image pixels to plane millimetres."""
+        return apply_homography(self.image_to_plane, points_px)
+
+    def to_image(self, points_mm: FloatArray) -> FloatArray:
+        """Map ``(N, 2)`` plane millimetres to image pixels."""
+        return apply_homography(self.plane_to_image, points_mm)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ObjectRegion:
+    """One segmented object: its visible outline in image pixels."""
+
+    id: int
+    contour_px: FloatArray  # (N, 2), closed, counter-clockwise or clockwise
+    touches_border: bool = False
+    edge_sharpness_px: float = 1.0  # mean width (1 sigma) of the outline's edge, pixels
+    wall_px: float = 0.0  # estimated width of a visible side wall along the outline, pixels
+
+    def __post_init__(self) -> None:
+        pts = as_points("contour_px", self.contour_px)
+        if pts.shape[0] < 3:
+            raise ConfigError(f"an object outline needs at least 3 points, got {pts.shape[0]}")
+        object.__setattr__(self, "contour_px", pts)
+
+
+@dataclass(frozen=True, slots=True)
+class Uncertainty:
+    """1-sigma and 95 % uncertainties (mm) of an object's main measures."""
+
+    length_mm: float
+    width_mm: float
+    area_mm2: float
+    level: str = "1-sigma"
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ObjectMeasurement:
+    """One object's measures on the plane (mm), plus its outline in both frames."""
+
+    id: int
+    center_px: tuple[float, float]  # min-area rectangle's centre (plane), mapped to the image
+    length_mm: float  # longer side of the min-area rectangle on the plane
+    width_mm: float  # shorter side; width_mm <= length_mm
+    angle_deg: float  # long side's angle to the plane's x axis, in [0, 180)
+    area_mm2: float
+    perimeter_mm: float
+    feret_max_mm: float
+    feret_min_mm: float
+    equivalent_diameter_mm: float
+    touches_border: bool
+    contour_px: FloatArray  # (N, 2)
+    contour_mm: FloatArray  # (N, 2)
+    height_mm: float | None = None  # the height given for the footprint correction, if any
+    sigma_mm: Uncertainty | None = None
+    flags: tuple[str, ...] = ()  # e.g. "touches_border", "outside_markers", "likely_thick"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))
+        object.__setattr__(self, "contour_mm", as_points("contour_mm", self.contour_mm))
+        if self.width_mm > self.length_mm + 1e-9:
+            raise ConfigError("width_mm must not exceed length_mm")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Measurement:
+    """Everything measured in one photo. ``to_dict()`` gives the documented JSON document."""
+
+    image: str
+    image_size_px: tuple[int, int]  # (width, height) as loaded, after EXIF rotation
+    plane: Plane
+    objects: tuple[ObjectMeasurement, ...]
+    warnings: tuple[str, ...] = ()
+    units: str = "mm"
+    seconds: float | None = None
+
+    @property
+    def markers(self) -> tuple[PlaneMarker, ...]:
+        """All detected markers, placed on the plane."""
+        return self.plane.markers
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document (schema version 1); values in mm whatever the display units."""
+        from .report.json_report import to_dict
+
+        return to_dict(self)
+
+    def annotate(self, image: ImageArray | None = None) -> ImageArray:
+        """Return a new BGR image with outlines, rectangles, labels and markers drawn.
+
+        ``image`` defaults to the photo this measurement was made from (re-read from disk).
+        """
+        from .report.annotate import annotate
+
+        if image is None:
+            from .io import load_image
+
+            image = load_image(self.image).pixels
+        return annotate(image, self)

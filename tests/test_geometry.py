@@ -1,0 +1,74 @@
+"""Analytic checks of the plane geometry helpers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from photoruler.geometry import (
+    feret_diameters,
+    min_area_rect,
+    parallax_growth,
+    polygon_area,
+    project_from_height,
+    raise_to_plane,
+    rect_corners,
+)
+from photoruler.types import apply_homography
+
+
+def _rect(l, w, a_deg, c=(0.0, 0.0)):
+    return rect_corners(np.array(c), l, w, a_deg)
+
+
+@pytest.mark.parametrize("angle", [0.0, 12.5, 45.0, 89.0, 90.0, 135.0, 179.0])
+def test_min_area_rect_recovers_rectangle(angle):
+    pts = _rect(120.0, 40.0, angle, (10.0, -5.0))
+    c, length, width, a = min_area_rect(pts)
+    assert length == pytest.approx(120.0, abs=1e-9)
+    assert width == pytest.approx(40.0, abs=1e-9)
+    assert np.allclose(c, [10.0, -5.0])
+    assert 0.0 <= a < 180.0
+    assert min(abs(a - angle % 180.0), 180.0 - abs(a - angle % 180.0)) < 1e-6
+
+
+def test_circle_measures():
+    t = np.linspace(0, 2 * np.pi, 4000, endpoint=False)
+    pts = np.stack([12.0 * np.cos(t), 12.0 * np.sin(t)], axis=1)
+    _, length, width, _ = min_area_rect(pts)
+    assert length == pytest.approx(24.0, rel=1e-5)
+    assert width == pytest.approx(24.0, rel=1e-5)
+    fmax, fmin = feret_diameters(pts)
+    assert fmax == pytest.approx(24.0, rel=1e-5)
+    assert fmin == pytest.approx(24.0, rel=1e-5)
+    assert polygon_area(pts) == pytest.approx(np.pi * 144.0, rel=1e-5)
+
+
+def test_feret_of_square_is_diagonal():
+    fmax, fmin = feret_diameters(_rect(30.0, 30.0, 17.0))
+    assert fmax == pytest.approx(30.0 * np.sqrt(2))
+    assert fmin == pytest.approx(30.0)
+
+
+def test_triangle_feret_min_is_its_smallest_height():
+    tri = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 4.0]])
+    _, fmin = feret_diameters(tri)
+    assert fmin == pytest.approx(10.0 * 4.0 / np.hypot(10.0, 4.0))
+
+
+def test_homography_maps_and_keeps_empty():
+    h = np.array([[2.0, 0.1, 3.0], [0.0, 1.5, -1.0], [0.001, 0.0, 1.0]])
+    pts = np.array([[1.0, 2.0], [3.0, 4.0]])
+    back = apply_homography(np.linalg.inv(h), apply_homography(h, pts))
+    assert np.allclose(back, pts)
+    assert apply_homography(h, np.zeros((0, 2))).shape == (0, 2)
+
+
+def test_height_projection_round_trip_and_growth():
+    cam = np.array([100.0, -50.0, 400.0])
+    sq = _rect(50.0, 50.0, 0.0, (0.0, 0.0))
+    top = project_from_height(sq, cam, 20.0)
+    assert np.allclose(raise_to_plane(top, cam, 20.0), sq)
+    # straight above the object: the top face is magnified by H / (H - h)
+    g = parallax_growth(sq, np.array([0.0, 0.0, 400.0]), 20.0)
+    assert g == pytest.approx(400.0 / 380.0 - 1.0, rel=1e-9)

@@ -1,0 +1,82 @@
+"""Loading photos: formats, EXIF orientation, bit depths, and every refusal."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from photoruler.errors import ImageReadError
+from photoruler.io import decode_image, from_array, load_image
+
+
+def _png_bytes(arr: np.ndarray, mode: str | None = None) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(arr, mode=mode).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _pattern(h=60, w=80) -> np.ndarray:
+    rgb = np.zeros((h, w, 3), np.uint8)
+    rgb[:10, :20] = (255, 0, 0)  # red block top-left
+    return rgb
+
+
+@pytest.mark.parametrize("fmt", ["PNG", "JPEG", "TIFF", "WEBP", "BMP"])
+def test_formats_decode_to_bgr(tmp_path, fmt):
+    path = tmp_path / f"x.{fmt.lower()}"
+    Image.fromarray(_pattern()).save(path, format=fmt, **({"quality": 95} if fmt in ("JPEG", "WEBP") else {}))
+    img = load_image(path)
+    assert img.pixels.shape == (60, 80, 3) and img.pixels.dtype == np.uint8
+    b, g, r = img.pixels[5, 5].astype(int)
+    assert r > 200 and b < 60  # BGR order
+
+
+def test_exif_orientation_is_applied(tmp_path):
+    im = Image.fromarray(_pattern())
+    exif = Image.Exif()
+    exif[274] = 6  # stored sideways: rotate 90° clockwise to view
+    path = tmp_path / "rot.jpg"
+    im.save(path, format="JPEG", exif=exif.tobytes(), quality=95)
+    img = load_image(path)
+    assert img.size_px == (60, 80)  # width and height swapped
+    assert img.exif.orientation == 6
+    b, g, r = img.pixels[5, 55].astype(int)  # the red block is now top-right
+    assert r > 200 and b < 60
+
+
+def test_gray_rgba_and_16_bit():
+    gray = np.full((40, 50), 77, np.uint8)
+    assert decode_image(_png_bytes(gray)).pixels[0, 0].tolist() == [77, 77, 77]
+    rgba = np.zeros((40, 50, 4), np.uint8)
+    rgba[..., 3] = 0  # fully transparent -> white
+    assert decode_image(_png_bytes(rgba)).pixels[0, 0].tolist() == [255, 255, 255]
+    g16 = np.full((40, 50), 65535 // 2, np.uint16)
+    px = decode_image(_png_bytes(g16)).pixels
+    assert abs(int(px[0, 0, 0]) - 128) <= 1
+    assert from_array(np.full((20, 20), 1.0)).pixels[0, 0, 0] == 255
+
+
+def test_refusals(tmp_path):
+    with pytest.raises(ImageReadError, match="file not found"):
+        load_image(tmp_path / "missing.jpg")
+    empty = tmp_path / "empty.jpg"
+    empty.write_bytes(b"")
+    with pytest.raises(ImageReadError, match="empty"):
+        load_image(empty)
+    text = tmp_path / "notes.jpg"
+    text.write_text("hello, not an image")
+    with pytest.raises(ImageReadError, match="not an image"):
+        load_image(text)
+    good = io.BytesIO()
+    Image.fromarray(np.random.default_rng(0).integers(0, 255, (200, 200, 3), dtype=np.uint8)).save(
+        good, format="JPEG"
+    )
+    with pytest.raises(ImageReadError, match="truncated"):
+        decode_image(good.getvalue()[: len(good.getvalue()) // 2])
+    with pytest.raises(ImageReadError, match="over the limit"):
+        decode_image(_png_bytes(np.zeros((300, 400), np.uint8)), max_pixels=100_000)
+    with pytest.raises(ImageReadError, match="directory"):
+        load_image(tmp_path)

@@ -1,0 +1,131 @@
+"""End-to-end accuracy on synthesized photos, judged against the synthesizer's exact truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import demo, match, rendered
+
+import photoruler
+from photoruler.errors import MarkerNotFoundError
+
+SIZE = (1280, 960)
+
+
+def _measure(image, truth, **kw):
+    mk = truth.markers[0]
+    return photoruler.measure(image, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, **kw)
+
+
+def _check(truth, m, *, rel: float, abs_mm: float) -> list[float]:
+    """Every truth object found once, sizes within max(rel, abs_mm); returns relative errors."""
+    errors = []
+    objs = [t for t in truth.objects if not t.touches_border]
+    pairs = match(objs, m.objects)
+    for t, o, dist in pairs:
+        assert o is not None, f"{t.kind} not found"
+        limit_px = max(10.0, 0.3 * t.visible.width_mm / m.plane.mm_per_px)
+        assert dist < limit_px, f"{t.kind} not found (nearest object {dist:.0f} px away)"
+        for got, want in ((o.length_mm, t.visible.length_mm), (o.width_mm, t.visible.width_mm)):
+            assert abs(got - want) <= max(rel * want, abs_mm), (t.kind, got, want)
+            errors.append(abs(got - want) / want)
+    assert len(m.objects) == len(objs), f"{len(m.objects)} objects reported, {len(objs)} true"
+    return errors
+
+
+def test_demo_scene_is_measured_within_half_a_percent():
+    image, truth, _ = demo()
+    m = _measure(image, truth)
+    errors = _check(truth, m, rel=0.01, abs_mm=0.15)
+    assert np.mean(errors) < 0.005
+
+
+@pytest.mark.parametrize(
+    "category, seeds",
+    [
+        ("flat", (1, 2)),
+        ("tilt_mid", (1, 2)),
+        ("tilt_steep", (1, 2)),
+        ("shadows", (1, 2)),
+        ("light_grey", (1, 2)),
+        ("clutter", (1,)),
+    ],
+)
+def test_categories_within_tolerance(category, seeds):
+    errs = []
+    for seed in seeds:
+        image, truth, _ = rendered(seed, category, SIZE)
+        m = _measure(image, truth)
+        errs += _check(truth, m, rel=0.015, abs_mm=0.3)
+    assert np.mean(errs) < 0.006, f"mean error {100 * np.mean(errs):.2f} %"
+
+
+def test_small_marker_full_hd():
+    image, truth, _ = rendered(3, "small_marker")
+    m = _measure(image, truth)
+    _check(truth, m, rel=0.02, abs_mm=0.4)
+
+
+def test_steep_view_beats_the_thesis_method():
+    from thesis_method import thesis_measure_objects
+
+    image, truth, _ = rendered(2, "tilt_steep", SIZE)
+    mk = truth.markers[0]
+    ours = _measure(image, truth)
+    theirs = thesis_measure_objects(np.array(image), mk.size_mm, mk.dictionary)
+    t = max(truth.objects, key=lambda t: t.visible.length_mm)
+    o = min(ours.objects, key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+    assert abs(o.length_mm - t.visible.length_mm) / t.visible.length_mm < 0.01
+    if theirs:
+        th = min(theirs, key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+        assert abs(th.length_mm - t.visible.length_mm) / t.visible.length_mm > 0.03
+
+
+def test_json_document_has_the_contract_fields():
+    image, truth, _ = demo()
+    d = _measure(image, truth).to_dict()
+    assert d["version"] == 1 and d["units"] == "mm"
+    assert d["image_size_px"] == [image.shape[1], image.shape[0]]
+    mk = d["markers"][0]
+    assert mk["reference"] is True and mk["dictionary"] == truth.markers[0].dictionary
+    assert np.allclose(mk["corners_mm"], [[0, 0], [50, 0], [50, 50], [0, 50]], atol=1e-6)
+    assert np.allclose(mk["corners_px"], truth.markers[0].corners_px, atol=0.15)
+    o = d["objects"][0]
+    for key in ("center_px", "length_mm", "width_mm", "angle_deg", "area_mm2", "perimeter_mm",
+                "feret_max_mm", "feret_min_mm", "equivalent_diameter_mm", "touches_border",
+                "contour_px", "contour_mm"):  # fmt: skip
+        assert key in o
+    assert 0 <= o["angle_deg"] < 180
+    assert o["feret_max_mm"] >= o["length_mm"] - 1e-6 and o["feret_min_mm"] <= o["width_mm"] + 1e-6
+    assert d["plane"]["method"] == "homography" and d["plane"]["mm_per_px"] > 0
+
+
+def test_angles_areas_and_centres_match_truth():
+    image, truth, _ = demo()
+    m = _measure(image, truth)
+    for t, o, _ in match(truth.objects, m.objects):
+        if t.visible.length_mm > 1.3 * t.visible.width_mm:  # angle is defined
+            da = (o.angle_deg - t.visible.angle_deg + 90) % 180 - 90
+            assert abs(da) < 0.6, (t.kind, o.angle_deg, t.visible.angle_deg)
+        assert o.area_mm2 == pytest.approx(t.visible.area_mm2, rel=0.02)
+        assert o.equivalent_diameter_mm == pytest.approx(np.sqrt(4 * o.area_mm2 / np.pi))
+
+
+def test_blank_image_has_no_marker():
+    with pytest.raises(MarkerNotFoundError, match="none seen"):
+        photoruler.measure(np.full((480, 640, 3), 230, np.uint8), marker_size_mm=50)
+
+
+def test_wrong_dictionary_names_what_was_found():
+    image, truth, _ = demo()
+    with pytest.raises(MarkerNotFoundError, match=r"found 1 DICT_5X5_50; try --dict DICT_5X5_50"):
+        photoruler.measure(image, marker_size_mm=50, dictionary="DICT_4X4_50")
+
+
+def test_uncertainty_is_reported_and_plausible():
+    image, truth, _ = demo()
+    m = _measure(image, truth)
+    for t, o, _ in match(truth.objects, m.objects):
+        assert o.sigma_mm is not None
+        assert 0.005 < o.sigma_mm.length_mm < 2.0
+        assert 0.005 < o.sigma_mm.width_mm < 2.0
