@@ -25,11 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from thesis_method import thesis_measure_objects  # noqa: E402
-
-import photoruler  # noqa: E402
-from photoruler.synth import CATEGORIES, random_scene, render  # noqa: E402
-from photoruler.types import apply_homography  # noqa: E402
+import photoruler
+from photoruler.synth import CATEGORIES, random_scene, render
+from thesis_method import thesis_measure_objects
 
 
 @dataclass
@@ -62,19 +60,13 @@ class Tally:
         )
 
 
-def _px_per_mm(truth, center_mm) -> float:  # type: ignore[no-untyped-def]
-    g = np.asarray(truth.camera.plane_to_image, float)
-    p = apply_homography(g, np.array([center_mm, [center_mm[0] + 1.0, center_mm[1]], [center_mm[0], center_mm[1] + 1.0]]))
-    return float((np.linalg.norm(p[1] - p[0]) + np.linalg.norm(p[2] - p[0])) / 2)
-
-
 def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
     """Greedy nearest-centre matching; returns list of (truth, report) and unmatched count."""
     used: set[int] = set()
     pairs = []
     for t in truth_objs:
         ref = t.visible if kind == "visible" else t
-        width_px = ref.width_mm * _px_per_mm_cache[id(t)]
+        width_px = ref.width_mm * t.px_per_mm
         limit = max(10.0, 0.3 * width_px)
         best, dist = None, np.inf
         for k, r in enumerate(reported):
@@ -89,16 +81,11 @@ def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
     return pairs, len(reported) - len(used)
 
 
-_px_per_mm_cache: dict[int, float] = {}
-
-
 def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # type: ignore[no-untyped-def]
     tally.images += 1
     tally.seconds.append(seconds)
     objs = [t for t in truth.objects if not t.touches_border]
     tally.truth += len(objs)
-    for t in objs:
-        _px_per_mm_cache[id(t)] = _px_per_mm(truth, t.center_mm)
     pairs, fp = _match(objs, reported, kind)
     tally.false_pos += fp
     tally.found += len(pairs)
@@ -108,7 +95,10 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
         tally.err_w.append(abs(r[1] - ref.width_mm) / ref.width_mm)
         if r[3] is not None:
             tally.covered_n += 1
-            tally.covered += int(abs(r[0] - ref.length_mm) <= 1.96 * r[3][0] and abs(r[1] - ref.width_mm) <= 1.96 * r[3][1])
+            tally.covered += int(
+                abs(r[0] - ref.length_mm) <= 1.96 * r[3][0]
+                and abs(r[1] - ref.width_mm) <= 1.96 * r[3][1]
+            )
 
 
 def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> list[str]:
@@ -128,7 +118,12 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
             try:
                 m = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
                 rep = [
-                    (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                    (
+                        o.length_mm,
+                        o.width_mm,
+                        o.center_px,
+                        (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
+                    )
                     for o in m.objects
                 ]
             except photoruler.PhotorulerError:
@@ -140,19 +135,41 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 th_objs = thesis_measure_objects(img, mk.size_mm, mk.dictionary)
             except Exception:
                 th_objs = []
-            _score(th, truth, [(o.length_mm, o.width_mm, o.center_px, None) for o in th_objs], time.perf_counter() - t0)
+            _score(
+                th,
+                truth,
+                [(o.length_mm, o.width_mm, o.center_px, None) for o in th_objs],
+                time.perf_counter() - t0,
+            )
             if cat == "thick":
                 heights = {}
                 t0 = time.perf_counter()
                 try:
-                    m0 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+                    m0 = photoruler.measure(
+                        img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary
+                    )
                     # give each reported object the height of the truth object it lies on
                     for o in m0.objects:
-                        near = min(truth.objects, key=lambda t: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+                        near = min(
+                            truth.objects,
+                            key=lambda t: np.hypot(
+                                o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]
+                            ),
+                        )
                         heights[o.id] = near.height_mm
-                    m1 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, object_height_mm=heights)
+                    m1 = photoruler.measure(
+                        img,
+                        marker_size_mm=mk.size_mm,
+                        dictionary=mk.dictionary,
+                        object_height_mm=heights,
+                    )
                     rep_h = [
-                        (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                        (
+                            o.length_mm,
+                            o.width_mm,
+                            o.center_px,
+                            (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
+                        )
                         for o in m1.objects
                     ]
                 except photoruler.PhotorulerError:

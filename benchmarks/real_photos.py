@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from realdata import PHOTOS, evaluate, real_root  # noqa: E402
+from realdata import PHOTOS, evaluate, real_root
 
 METHODS = ("none", "subpix", "contour", "apriltag", "edges")
 
@@ -28,9 +28,11 @@ def real_table() -> list[str]:
     root = real_root()
     if root is None:
         return ["(real photos not found: ../shared/data/real is absent)"]
-    head = "| photo | marker px | found | " + " | ".join(
-        "photoruler (edges)" if m == "edges" else f"OpenCV {m}" for m in METHODS
-    ) + " |"
+    head = (
+        "| photo | marker px | found | "
+        + " | ".join("photoruler (edges)" if m == "edges" else f"OpenCV {m}" for m in METHODS)
+        + " |"
+    )
     lines = [
         "Real photos, one marker as reference: median / max |error| % of the other markers' sides and centre distances",
         "",
@@ -57,7 +59,9 @@ def real_table() -> list[str]:
                 cells.append("—")
         lines.append(f"| {p.name} | {px:.0f} | {found} | " + " | ".join(cells) + " |")
     lines.append(
-        "| **all, median** | | | " + " | ".join(f"{np.median(pooled[m]):.2f}" for m in METHODS) + " |"
+        "| **all, median** | | | "
+        + " | ".join(f"{np.median(pooled[m]):.2f}" for m in METHODS)
+        + " |"
     )
     lines.append(
         "| **markers ≥ 60 px, median** | | | "

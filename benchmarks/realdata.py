@@ -59,7 +59,9 @@ def _halcon() -> tuple[dict[int, tuple[float, float]], dict[int, int]]:
     return centres, groups
 
 
-def _grid(cols: int, rows: int, pitch: float, first: int, side: float) -> dict[int, tuple[float, float]]:
+def _grid(
+    cols: int, rows: int, pitch: float, first: int, side: float
+) -> dict[int, tuple[float, float]]:
     return {
         first + r * cols + c: (pitch * c + side / 2, pitch * r + side / 2)
         for r in range(rows)
@@ -125,15 +127,21 @@ def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
     dictionary = photo.dictionary
     if dictionary.endswith(".yml"):
         dictionary = str(root / dictionary)
-    dets = detect_markers(img.pixels, dictionary=dictionary, inverted=photo.inverted, refinement=method)
+    dets = detect_markers(
+        img.pixels, dictionary=dictionary, inverted=photo.inverted, refinement=method
+    )
     dets = [d for d in dets if d.id in photo.centres]
     # a repeated id (a false detection) cannot be told apart: drop all copies
     ids = [d.id for d in dets]
     dets = [d for d in dets if ids.count(d.id) == 1]
     if len(dets) < 2:
-        return RealResult(photo.name, method, len(dets), len(photo.centres), 0.0, np.zeros(0), np.zeros(0))
+        return RealResult(
+            photo.name, method, len(dets), len(photo.centres), 0.0, np.zeros(0), np.zeros(0)
+        )
     ref = max(dets, key=lambda d: d.side_px)
-    plane = fit_plane(dets, marker_size_mm=photo.side, image_size_px=img.size_px, reference_id=ref.id)
+    plane = fit_plane(
+        dets, marker_size_mm=photo.side, image_size_px=img.size_px, reference_id=ref.id
+    )
     sides, dists = [], []
     placed = {m.id: m for m in plane.markers}
     for m in plane.markers:

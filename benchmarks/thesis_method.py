@@ -28,7 +28,9 @@ class ThesisObject:
 def thesis_detect_objects(image_bgr: np.ndarray) -> list[np.ndarray]:
     """HomogeneousBgDetector.detect_objects from the thesis."""
     gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
-    mask = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, 19, 5)
+    mask = cv2.adaptiveThreshold(
+        gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, 19, 5
+    )
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     return [c for c in contours if cv2.contourArea(c) > 2000]
 
@@ -48,7 +50,9 @@ def thesis_measure_objects(
     for cnt in thesis_detect_objects(image_bgr):
         (x, y), (w, h), _ = cv2.minAreaRect(cnt)
         w_cm, h_cm = w / pixel_cm_ratio, h / pixel_cm_ratio
-        out.append(ThesisObject(10.0 * max(w_cm, h_cm), 10.0 * min(w_cm, h_cm), (float(x), float(y))))
+        out.append(
+            ThesisObject(10.0 * max(w_cm, h_cm), 10.0 * min(w_cm, h_cm), (float(x), float(y)))
+        )
     return out
 
 
@@ -56,4 +60,7 @@ def thesis_measure(
     image_bgr: np.ndarray, marker_size_mm: float = 50.0, dictionary: str = "DICT_5X5_50"
 ) -> list[tuple[float, float]]:
     """(length_mm, width_mm) per object (the interface other benchmarks use)."""
-    return [(o.length_mm, o.width_mm) for o in thesis_measure_objects(image_bgr, marker_size_mm, dictionary)]
+    return [
+        (o.length_mm, o.width_mm)
+        for o in thesis_measure_objects(image_bgr, marker_size_mm, dictionary)
+    ]

@@ -217,10 +217,13 @@ def run_row(row: str, folder: Path, work: Path) -> dict[str, Any]:
     """Run one row in a fresh interpreter and return its numbers."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", row, "--folder", str(folder)]
     cmd += ["--work", str(work)]
+    load0 = os.getloadavg()[0]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         return {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1:]}
-    return dict(json.loads(proc.stdout.strip().splitlines()[-1]))
+    res = dict(json.loads(proc.stdout.strip().splitlines()[-1]))
+    res["load_avg"] = (load0, os.getloadavg()[0])  # other work on the machine, 1-min average
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -229,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--megapixels", type=float, default=12.0, help="photo size (default 12)")
     ap.add_argument("--unique", type=int, default=8, help="distinct scenes among the photos")
     ap.add_argument("--rows", default=",".join(ROWS), help=f"comma list of {', '.join(ROWS)}")
+    ap.add_argument(
+        "--repeat", type=int, default=1, help="runs of each row, interleaved; the best is shown"
+    )
     ap.add_argument("--workdir", type=Path, default=None, help="keep photos and results here")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     ap.add_argument("--child", choices=ROWS, help=argparse.SUPPRESS)
@@ -265,9 +271,16 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         results: dict[str, Any] = {}
-        for row in rows:
-            results[row] = run_row(row, folder, work)
-            print(f"  {row}: {_brief(results[row])}", file=sys.stderr)
+        runs: dict[str, list[dict[str, Any]]] = {row: [] for row in rows}
+        for rep in range(a.repeat):  # interleaved, so a busy spell hits every row alike
+            for row in rows:
+                r = run_row(row, folder, work)
+                runs[row].append(r)
+                print(f"  {row} #{rep + 1}: {_brief(r)}", file=sys.stderr)
+        for row in rows:  # the best of the repeats (the least disturbed by other work)
+            ok = [r for r in runs[row] if "images_per_s" in r]
+            results[row] = max(ok, key=lambda r: r["images_per_s"]) if ok else runs[row][-1]
+            results[row]["all_images_per_s"] = [r.get("images_per_s") for r in runs[row]]
         print(table(results, a))
         if a.json:
             a.json.write_text(
@@ -299,16 +312,16 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
     """The results as a Markdown table, with the targets checked."""
     lines = [
         f"Throughput on {a.images} synthesized {a.megapixels:g} MP photos, "
-        f"{os.cpu_count()} CPU cores",
+        f"{os.cpu_count()} CPU cores, best of {a.repeat} interleaved run(s)",
         "",
         "| run | images/s | vs --jobs 1 | peak RSS per worker (MB) "
-        "| RSS growth, first to last quarter (MB) | failed |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| RSS growth, first to last quarter (MB) | failed | load avg before/after | all runs |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     base = results.get("jobs1", {}).get("images_per_s")
     for row, r in results.items():
         if "images_per_s" not in r:
-            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | |")
+            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | | | |")
             continue
         peaks = [w["peak_mb"] for w in r["workers"].values()]
         growth = [_growth_mb(w["trace_mb"]) for w in r["workers"].values()]
@@ -316,7 +329,9 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
         lines.append(
             f"| {NAMES[row]} | {r['images_per_s']:.3f} | {rel} | "
             f"{max(peaks, default=0):.0f} | {max(growth, default=0):+.0f} | "
-            f"{r.get('failed', r['images'] - r.get('measured', r['images']))} |"
+            f"{r.get('failed', r['images'] - r.get('measured', r['images']))} | "
+            f"{r['load_avg'][0]:.1f} / {r['load_avg'][1]:.1f} | "
+            f"{', '.join(f'{v:.3f}' for v in r['all_images_per_s'] if v)} |"
         )
     checks = []
     j1, j2 = results.get("jobs1", {}), results.get("jobs2", {})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import platform
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -439,3 +440,69 @@ def test_cli_single_photo_outlines(folder: Path, tmp_path: Path) -> None:
     assert r.exit_code == 2 and "--force" in r.stderr
     r = cli_run([*base, "--dxf", "--json"])
     assert r.exit_code == 2 and "file name" in r.stderr
+
+
+def test_lock_refuses_a_second_run_into_the_same_folder(folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    (out / ".photoruler").mkdir(parents=True)
+    (out / ".photoruler" / "lock").write_text(f"{platform.node()}:{os.getpid()}")
+    with pytest.raises(ConfigError, match="another photoruler batch"):
+        run([folder / "img0.jpg"], out)
+    (out / ".photoruler" / "lock").write_text(f"{platform.node()}:999999999")  # stale
+    assert run([folder / "img0.jpg"], out).measured == 1
+    assert not (out / ".photoruler" / "lock").exists()
+
+
+def _synth_photos(folder: Path, n: int) -> list[Any]:
+    """``n`` photoruler.synth "flat" scenes with a 50 mm marker, saved as PNG; their truths."""
+    synth = pytest.importorskip("photoruler.synth")
+    folder.mkdir(parents=True, exist_ok=True)
+    truths = []
+    for seed in range(200):
+        scene = synth.random_scene(seed, "flat", image_size_px=(1024, 768))
+        if scene.markers[0].size_mm != 50.0 or scene.markers[0].dictionary != "DICT_5X5_50":
+            continue
+        image, truth = synth.render(scene)
+        cv2.imwrite(str(folder / f"scene{seed:03d}.png"), image)
+        truths.append(truth)
+        if len(truths) == n:
+            break
+    return truths
+
+
+def test_end_to_end_on_synthetic_photos(tmp_path: Path) -> None:
+    import photoruler
+    from photoruler.report.outlines import polygon_area
+
+    truths = _synth_photos(tmp_path / "synth", 2)
+    out = tmp_path / "results"
+    s = run([tmp_path / "synth"], out, options=MeasureOptions(marker_size_mm=50.0), svg=True)
+    assert (s.measured, s.failed) == (2, 0)
+    docs = read_jsonl(out / MEASUREMENTS_JSONL)
+    for doc, truth, png in zip(
+        docs, truths, sorted((tmp_path / "synth").glob("*.png")), strict=True
+    ):
+        direct = photoruler.measure(png, marker_size_mm=50.0)  # the same as one measure
+        assert strip_timing(doc) == strip_timing(json.loads(json.dumps(direct.to_dict())))
+        assert len(doc["objects"]) == len(truth.objects)
+        got = sorted(o["length_mm"] for o in doc["objects"])
+        want = sorted(o.length_mm for o in truth.objects)
+        np.testing.assert_allclose(got, want, rtol=0.03, atol=1.0)
+        # the SVG outlines are the measured outlines, in mm, with the true areas
+        _, paths = _svg_paths(out / "outlines" / f"{png.stem}.svg")
+        for o in direct.objects:
+            assert polygon_area(paths[o.id]) == pytest.approx(o.area_mm2, rel=1e-4)
+
+
+def _svg_paths(path: Path) -> tuple[Any, dict[int, np.ndarray]]:
+    import re
+    import xml.etree.ElementTree as ET
+
+    ns = "{http://www.w3.org/2000/svg}"
+    root = ET.parse(path).getroot()
+    out = {}
+    for g in root.iter(f"{ns}g"):
+        d = next(iter(g.iter(f"{ns}path"))).get("d", "")
+        nums = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", d)]
+        out[int(g.get("id", "").removeprefix("object-"))] = np.array(nums).reshape(-1, 2)
+    return root, out

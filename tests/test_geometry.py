@@ -17,8 +17,8 @@ from photoruler.geometry import (
 from photoruler.types import apply_homography
 
 
-def _rect(l, w, a_deg, c=(0.0, 0.0)):
-    return rect_corners(np.array(c), l, w, a_deg)
+def _rect(length, w, a_deg, c=(0.0, 0.0)):
+    return rect_corners(np.array(c), length, w, a_deg)
 
 
 @pytest.mark.parametrize("angle", [0.0, 12.5, 45.0, 89.0, 90.0, 135.0, 179.0])

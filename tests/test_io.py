@@ -27,10 +27,12 @@ def _pattern(h=60, w=80) -> np.ndarray:
 @pytest.mark.parametrize("fmt", ["PNG", "JPEG", "TIFF", "WEBP", "BMP"])
 def test_formats_decode_to_bgr(tmp_path, fmt):
     path = tmp_path / f"x.{fmt.lower()}"
-    Image.fromarray(_pattern()).save(path, format=fmt, **({"quality": 95} if fmt in ("JPEG", "WEBP") else {}))
+    Image.fromarray(_pattern()).save(
+        path, format=fmt, **({"quality": 95} if fmt in ("JPEG", "WEBP") else {})
+    )
     img = load_image(path)
     assert img.pixels.shape == (60, 80, 3) and img.pixels.dtype == np.uint8
-    b, g, r = img.pixels[5, 5].astype(int)
+    b, _g, r = img.pixels[5, 5].astype(int)
     assert r > 200 and b < 60  # BGR order
 
 
@@ -43,7 +45,7 @@ def test_exif_orientation_is_applied(tmp_path):
     img = load_image(path)
     assert img.size_px == (60, 80)  # width and height swapped
     assert img.exif.orientation == 6
-    b, g, r = img.pixels[5, 55].astype(int)  # the red block is now top-right
+    b, _g, r = img.pixels[5, 55].astype(int)  # the red block is now top-right
     assert r > 200 and b < 60
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import demo, match, rendered
 
 import photoruler
+from conftest import demo, match, rendered
 from photoruler.errors import MarkerNotFoundError
 
 SIZE = (1280, 960)
@@ -74,10 +74,18 @@ def test_steep_view_beats_the_thesis_method():
     ours = _measure(image, truth)
     theirs = thesis_measure_objects(np.array(image), mk.size_mm, mk.dictionary)
     t = max(truth.objects, key=lambda t: t.visible.length_mm)
-    o = min(ours.objects, key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+    o = min(
+        ours.objects,
+        key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]),
+    )
     assert abs(o.length_mm - t.visible.length_mm) / t.visible.length_mm < 0.01
     if theirs:
-        th = min(theirs, key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+        th = min(
+            theirs,
+            key=lambda o: np.hypot(
+                o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]
+            ),
+        )
         assert abs(th.length_mm - t.visible.length_mm) / t.visible.length_mm > 0.03
 
 
@@ -117,7 +125,7 @@ def test_blank_image_has_no_marker():
 
 
 def test_wrong_dictionary_names_what_was_found():
-    image, truth, _ = demo()
+    image, _truth, _ = demo()
     with pytest.raises(MarkerNotFoundError, match=r"found 1 DICT_5X5_50; try --dict DICT_5X5_50"):
         photoruler.measure(image, marker_size_mm=50, dictionary="DICT_4X4_50")
 
@@ -125,7 +133,7 @@ def test_wrong_dictionary_names_what_was_found():
 def test_uncertainty_is_reported_and_plausible():
     image, truth, _ = demo()
     m = _measure(image, truth)
-    for t, o, _ in match(truth.objects, m.objects):
+    for _t, o, _ in match(truth.objects, m.objects):
         assert o.sigma_mm is not None
         assert 0.005 < o.sigma_mm.length_mm < 2.0
         assert 0.005 < o.sigma_mm.width_mm < 2.0

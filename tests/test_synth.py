@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -100,6 +101,31 @@ def test_rendered_edge_matches_truth(rotation: float, tilt: float, ss: int) -> N
     assert np.abs(err).max() < 0.05
 
 
+def test_distorted_edge_matches_truth() -> None:
+    """Barrel distortion: the rendered (curved) edge follows the truth's distorted projection."""
+    cam = CameraSpec((400, 300), 300.0, 10.0, 0.0, 0.0, 250.0, (90.0, 45.0), k1=-0.2)
+    obj = SceneObject("rect", (120.0, 80.0), (100.3, 50.1), 0.0, 0.0, (20, 20, 20))
+    scene = replace(_clean_scene(obj), camera=cam)
+    img, truth = render(scene)
+    assert truth.camera.plane_to_image is None
+    g = img[..., 1].astype(np.float64)
+    a = truth.objects[0].contour_px  # densified when distorted
+    b = np.roll(a, -1, axis=0)
+    errors = []
+    for r in range(math.ceil(a[:, 1].min()) + 15, math.floor(a[:, 1].max()) - 15):
+        cross = (a[:, 1] - r) * (b[:, 1] - r) < 0
+        xs = a[cross, 0] + (r - a[cross, 1]) / (b[cross, 1] - a[cross, 1]) * (
+            b[cross, 0] - a[cross, 0]
+        )
+        edge = float(xs.min())
+        lo = int(edge) - 6
+        frac = (g[r, lo : lo + 13] - 20.0) / (230.0 - 20.0)
+        errors.append(lo - 0.5 + frac.sum() - edge)
+    err = np.array(errors)
+    assert len(err) > 30
+    assert abs(err.mean()) < 0.01 and np.abs(err).max() < 0.03
+
+
 def test_principal_point_and_projection_convention() -> None:
     scene = random_scene(0, "flat", image_size_px=SMALL)
     truth = scene_truth(scene)
@@ -130,7 +156,8 @@ def test_reference_marker_defines_the_frame() -> None:
     ("seed", "category"), [(0, "flat"), (1, "tilt_steep"), (2, "lens"), (0, "small_marker")]
 )
 def test_marker_corners_match_an_independent_detector(seed: int, category: str) -> None:
-    img, truth = render(random_scene(seed, category))
+    size = (960, 540) if category == "small_marker" else SMALL
+    img, truth = render(random_scene(seed, category, image_size_px=size))
     m = truth.markers[0]
     found = _detect(img, m.dictionary)
     assert m.id in found
@@ -166,6 +193,7 @@ def test_circle_truth_is_analytic() -> None:
     assert np.all(d <= r + 1e-9) and np.all(d >= r - 2e-4)
     assert geo.signed_area(t.footprint_mm) == pytest.approx(t.area_mm2, rel=3e-5)
     assert t.visible.length_mm == t.length_mm
+    assert t.px_per_mm == pytest.approx(500.0 / 300.0, rel=1e-6)  # f / distance, seen head-on
 
 
 def test_rounded_rect_truth_matches_its_outline() -> None:

@@ -33,7 +33,9 @@ if TYPE_CHECKING:
     import numpy as np
 
 
-def measure(image: Any, marker_size_mm: float | None = 50.0, dictionary: str = "DICT_5X5_50", **options: Any) -> Measurement:
+def measure(
+    image: Any, marker_size_mm: float | None = 50.0, dictionary: str = "DICT_5X5_50", **options: Any
+) -> Measurement:
     """Measure the objects in a photo; see :func:`photoruler.pipeline.measure`."""
     from .pipeline import measure as _measure
 

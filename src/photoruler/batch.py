@@ -36,7 +36,9 @@ import hashlib
 import io
 import json
 import os
+import platform
 import stat
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -77,6 +79,7 @@ OWNED_NAMES = (
 DASK_HINT = 'the --dask option needs dask.distributed: pip install "photoruler[dask]"'
 FSSPEC_HINT = 'reading URLs needs fsspec: pip install "photoruler[dask]" (and s3fs, gcsfs, ...)'
 STATE_VERSION = 1
+WORKER_MAX_TASKS = 500  # a pool worker is replaced after this many photos (bounds any leak)
 _GLOB_MAGIC = set("*?[")
 
 # ------------------------------------------------------------------------------ data types
@@ -516,7 +519,7 @@ def _peak_rss_mb() -> float:
         import resource
 
         kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        return kb / 1024.0 if os.uname().sysname != "Darwin" else kb / 2**20
+        return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
     except (ImportError, OSError, AttributeError):  # pragma: no cover - Windows
         return 0.0
 
@@ -541,15 +544,16 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
     back in ``result["artifacts"]``.
     """
     t0 = time.perf_counter()
-    if task.get("one_thread"):
+    if task.get("one_thread"):  # a Dask worker
         _init_worker()
+        _tune_malloc()
     res: dict[str, Any] = {
         "key": task["key"],
         "source": task["source"],
         "name": task["name"],
         "ok": False,
         "retry": False,
-        "pid": f"{os.uname().nodename}:{os.getpid()}",
+        "pid": f"{platform.node()}:{os.getpid()}",
     }
     try:
         opts: MeasureOptions = task["options"]
@@ -603,6 +607,30 @@ def _init_worker() -> None:
         import cv2
 
         cv2.setNumThreads(1)
+
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+_malloc_tuned = False
+
+
+def _tune_malloc() -> None:
+    """Undo a tiny ``MALLOC_TRIM_THRESHOLD_`` (Dask's nanny sets 64 KiB) in this process.
+
+    With it glibc stops adapting its mmap threshold, so every large NumPy array of a 12 MP
+    photo is a fresh mmap that page-faults in: measured 1.5-1.8x slower per photo. These are
+    the values glibc's own adaptation reaches (32 MiB mmap threshold, trim above 64 MiB).
+    """
+    global _malloc_tuned
+    if _malloc_tuned or not os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        return
+    _malloc_tuned = True
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, 32 * 2**20)
+        libc.mallopt(_M_TRIM_THRESHOLD, 64 * 2**20)
 
 
 # ------------------------------------------------------------------- results on disk
@@ -800,13 +828,13 @@ def _locked(out: Path) -> Iterator[None]:
     created_state = not state.exists()
     state.mkdir(parents=True, exist_ok=True)
     lock = state / "lock"
-    me = f"{os.uname().nodename}:{os.getpid()}"
+    me = f"{platform.node()}:{os.getpid()}"
     try:
         fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     except FileExistsError:
         other = lock.read_text("utf-8", errors="replace").strip()
         host, _, pid = other.partition(":")
-        if host == os.uname().nodename and pid.isdigit() and _alive(int(pid)):
+        if host == platform.node() and pid.isdigit() and _alive(int(pid)):
             raise ConfigError(
                 f"another photoruler batch (process {pid}) is writing to {str(out)!r}; "
                 "wait for it to finish or stop it"
@@ -1106,7 +1134,10 @@ def _run_pool(
     while pending or suspects:
         with _worker_env():
             pool = ProcessPoolExecutor(
-                max_workers=jobs, mp_context=ctx, initializer=_init_worker, max_tasks_per_child=64
+                max_workers=jobs,
+                mp_context=ctx,
+                initializer=_init_worker,
+                max_tasks_per_child=WORKER_MAX_TASKS,
             )
         broken = False
         inflight: dict[Future[dict[str, Any]], dict[str, Any]] = {}

@@ -12,7 +12,7 @@ DEFAULT_DICTIONARY = "DICT_5X5_50"
 DEFAULT_MARKER_SIZE_MM = 50.0
 DEFAULT_MAX_PIXELS = 150_000_000
 DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
-DEFAULT_WORKING_SIZE_PX = 1600  # long side of the image the segmentation runs on
+DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs on
 SMALL_MARKER_PX = 60.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
@@ -74,7 +74,9 @@ def parse_heights(text: str | float | None) -> float | Mapping[int, float] | Non
             k, v = part.split(":")
             out[int(k)] = float(v)
         except ValueError:
-            raise ConfigError(f"cannot read object height {part!r}: use ID:MM, e.g. 0:25,2:8") from None
+            raise ConfigError(
+                f"cannot read object height {part!r}: use ID:MM, e.g. 0:25,2:8"
+            ) from None
         if out[int(k)] < 0:
             raise ConfigError(f"object height must not be negative, got {part!r}")
     return out

@@ -63,7 +63,9 @@ def measure_objects(
     return out
 
 
-def measure_region(r: ObjectRegion, plane: Plane, *, height_mm: float | None = None) -> ObjectMeasurement:
+def measure_region(
+    r: ObjectRegion, plane: Plane, *, height_mm: float | None = None
+) -> ObjectMeasurement:
     """Measures of one outline on the plane (see module doc)."""
     contour_mm = plane.to_plane(r.contour_px)
     shape_mm = contour_mm
@@ -94,7 +96,9 @@ def measure_region(r: ObjectRegion, plane: Plane, *, height_mm: float | None = N
     )
 
 
-def with_uncertainty(m: ObjectMeasurement, sigma: Uncertainty, flags: tuple[str, ...] = ()) -> ObjectMeasurement:
+def with_uncertainty(
+    m: ObjectMeasurement, sigma: Uncertainty, flags: tuple[str, ...] = ()
+) -> ObjectMeasurement:
     """A copy of ``m`` carrying its uncertainty and extra flags."""
     from dataclasses import replace
 

@@ -90,7 +90,9 @@ def rect_corners(center: FloatArray, length: float, width: float, angle_deg: flo
     v = np.array([-u[1], u[0]])
     hl, hw = length / 2, width / 2
     c = np.asarray(center, dtype=np.float64)
-    return np.array([c - hl * u - hw * v, c + hl * u - hw * v, c + hl * u + hw * v, c - hl * u + hw * v])
+    return np.array(
+        [c - hl * u - hw * v, c + hl * u - hw * v, c + hl * u + hw * v, c - hl * u + hw * v]
+    )
 
 
 def feret_diameters(points: FloatArray) -> tuple[float, float]:
@@ -133,7 +135,9 @@ def rigid_fit(src: FloatArray, dst: FloatArray) -> tuple[float, FloatArray]:
     return theta, cd - r @ cs
 
 
-def raise_to_plane(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float) -> FloatArray:
+def raise_to_plane(
+    points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float
+) -> FloatArray:
     """Where points seen on z=0 lie if they really sit at ``height_mm`` (central projection).
 
     A point at height h above plane point p is seen where the ray from the camera
@@ -147,7 +151,9 @@ def raise_to_plane(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: 
     return c[None, :2] + (q - c[None, :2]) * k
 
 
-def project_from_height(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float) -> FloatArray:
+def project_from_height(
+    points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float
+) -> FloatArray:
     """Where points at ``height_mm`` above plane points appear on z=0 (inverse of the above)."""
     c = np.asarray(camera_xyz_mm, float)
     big_h = float(c[2])

@@ -34,7 +34,7 @@ def _register_heif() -> None:
         return
     _heif_registered = True
     try:
-        from pillow_heif import register_heif_opener  # type: ignore[import-not-found]
+        from pillow_heif import register_heif_opener
     except ImportError:
         return
     register_heif_opener()
@@ -131,7 +131,7 @@ def decode_image(
         raise ImageReadError(f"cannot read image {source!r}: {reason}") from None
     exif = _read_exif(img)
     try:
-        img = ImageOps.exif_transpose(img)
+        img = ImageOps.exif_transpose(img)  # type: ignore[assignment]
     except Exception:
         pass  # an unreadable orientation tag: keep the stored orientation
     pixels = _pil_to_bgr(img)

@@ -120,7 +120,6 @@ def detect_markers(
         return []
     name = display_name(dictionary)
     out: list[MarkerDetection] = []
-    gray_f: np.ndarray | None = None
     for c, i in zip(corners, found_ids.ravel(), strict=True):
         if ids is not None and int(i) not in ids:
             continue
@@ -129,16 +128,32 @@ def detect_markers(
             pts = (pts + 0.5) * f - 0.5
         method = refinement
         if refinement == "edges":
-            if gray_f is None:
-                gray_f = gray.astype(np.float32)
-            refined = refine_corners_by_edges(gray_f, pts, bits=_marker_bits(dictionary))
+            refined = _refine_in_roi(gray, pts, bits=_marker_bits(dictionary))
             if refined is None:
                 method = "none"
             else:
-                pts = refined
+                pts = refined  # type: ignore[assignment]
         out.append(MarkerDetection(id=int(i), dictionary=name, corners_px=pts, refinement=method))
     out.sort(key=lambda m: m.id)
     return out
+
+
+def _roi(gray: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
+    """Float copy of the region around a marker, and its offset (x0, y0)."""
+    side = float(np.max(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
+    pad = int(np.ceil(0.5 * side + 8))
+    h, w = gray.shape[:2]
+    x0 = max(0, int(np.floor(pts[:, 0].min())) - pad)
+    y0 = max(0, int(np.floor(pts[:, 1].min())) - pad)
+    x1 = min(w, int(np.ceil(pts[:, 0].max())) + pad + 1)
+    y1 = min(h, int(np.ceil(pts[:, 1].max())) + pad + 1)
+    return gray[y0:y1, x0:x1].astype(np.float32), np.array([x0, y0], dtype=float)
+
+
+def _refine_in_roi(gray: np.ndarray, pts: FloatArray, *, bits: int) -> FloatArray | None:
+    roi, off = _roi(gray, pts)
+    refined = refine_corners_by_edges(roi, pts - off, bits=bits)
+    return None if refined is None else refined + off
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
@@ -146,7 +161,7 @@ def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> Det
     gray = to_gray(image)
     small, _ = _scaled(gray)
     det = _detector(dictionary, inverted=inverted, refinement="none")
-    _, ids, rejected = det.detectMarkers(small)
+    _, _ids, rejected = det.detectMarkers(small)
     others: list[tuple[str, int]] = []
     want = display_name(dictionary)
     for name in SURVEY_DICTIONARIES:
@@ -157,7 +172,9 @@ def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> Det
         if found is not None and len(found):
             others.append((name, len(found)))
     others.sort(key=lambda t: -t[1])
-    return DetectionReport(candidates=len(rejected) if rejected is not None else 0, others=tuple(others))
+    return DetectionReport(
+        candidates=len(rejected) if rejected is not None else 0, others=tuple(others)
+    )
 
 
 def _marker_bits(dictionary: str) -> int:
@@ -276,7 +293,11 @@ def refine_corners_by_edges(
     corners = np.asarray(corners_px, dtype=np.float64).copy()
     start = corners.copy()
     # orientation: inward normal of side TL->TR is +90° from the side's direction if clockwise
-    area2 = float(np.sum(corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]))
+    area2 = float(
+        np.sum(
+            corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]
+        )
+    )
     sign = 1.0 if area2 > 0 else -1.0
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
@@ -288,7 +309,9 @@ def refine_corners_by_edges(
             p0, p1 = corners[k], corners[(k + 1) % 4]
             u = (p1 - p0) / np.linalg.norm(p1 - p0)
             inward = sign * np.array([-u[1], u[0]])
-            pts = edge_points(gray_f, p0, p1, inward, reach_px=reach, reach_out_px=reach_out, step_px=0.5)
+            pts = edge_points(
+                gray_f, p0, p1, inward, reach_px=reach, reach_out_px=reach_out, step_px=0.5
+            )
             fit = fit_line(pts) if len(pts) >= 4 else None
             if fit is None:
                 return None
@@ -308,14 +331,21 @@ def refine_corners_by_edges(
     return corners
 
 
-def edge_residual_px(gray: np.ndarray, corners_px: FloatArray, *, bits: int = 5) -> tuple[float, int]:
+def edge_residual_px(
+    gray: np.ndarray, corners_px: FloatArray, *, bits: int = 5
+) -> tuple[float, int]:
     """RMS distance of a marker's edge samples from its straight sides, and the sample count.
 
     A measure of corner noise used for the uncertainty estimate.
     """
-    gray_f = to_gray(gray).astype(np.float32)
-    corners = np.asarray(corners_px, dtype=np.float64)
-    area2 = float(np.sum(corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]))
+    roi, off = _roi(to_gray(gray), np.asarray(corners_px, dtype=np.float64))
+    gray_f = roi
+    corners = np.asarray(corners_px, dtype=np.float64) - off
+    area2 = float(
+        np.sum(
+            corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]
+        )
+    )
     sign = 1.0 if area2 > 0 else -1.0
     sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
     module = float(np.min(sides)) / (bits + 2)

@@ -19,11 +19,11 @@ from .config import (
     SMALL_MARKER_PX,
     MeasureOptions,
 )
+from .dimensions import measure_objects, with_uncertainty
 from .errors import MarkerNotFoundError
 from .geometry import parallax_growth
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .markers import detect_markers, display_name, edge_residual_px, survey
-from .dimensions import measure_objects, with_uncertainty
 from .plane import fit_plane
 from .segment import segment_objects
 from .types import CameraModel, LoadedImage, Measurement, ObjectMeasurement, Plane
@@ -36,9 +36,7 @@ def _no_marker_message(image: LoadedImage, options: MeasureOptions) -> str:
     want = display_name(options.dictionary)
     if rep.others:
         other, n = rep.others[0]
-        return (
-            f"no {want} marker in {name} — found {n} {other}; try --dict {other}"
-        )
+        return f"no {want} marker in {name} — found {n} {other}; try --dict {other}"
     hint = (
         f"{rep.candidates} square(s) seen that did not decode: wrong dictionary, blurred, "
         "or printed inverted (try --inverted)"
@@ -111,7 +109,9 @@ def measure_image(
         search_polygon_mm=search,
     )
     objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
-    objects, warnings = _judge(objects, plane, detections_px=[d.side_px for d in detections], opts=opts)
+    objects, warnings = _judge(
+        objects, plane, detections_px=[d.side_px for d in detections], opts=opts
+    )
     return Measurement(
         image=image.source,
         image_size_px=image.size_px,
@@ -177,7 +177,9 @@ def _judge(
     return out, warnings
 
 
-def measure_path(path: str | os.PathLike[str], options: MeasureOptions | None = None) -> Measurement:
+def measure_path(
+    path: str | os.PathLike[str], options: MeasureOptions | None = None
+) -> Measurement:
     """Load a photo from disk and measure it."""
     opts = options or MeasureOptions()
     img = image_io.load_image(path, max_pixels=opts.max_pixels)

@@ -17,6 +17,7 @@ visible corner is a point with known plane coordinates.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -155,6 +156,24 @@ def fit_plane(
     if not detections:
         raise MarkerNotFoundError("no marker found")
     warnings: list[str] = []
+    if camera is not None and camera.distortion:
+        # fit on ideal (undistorted) corners; reported corners_px stay as detected
+        ideal = [replace(d, corners_px=camera.undistort(d.corners_px)) for d in detections]
+        plane = fit_plane(
+            ideal,
+            marker_size_mm=marker_size_mm,
+            image_size_px=image_size_px,
+            reference_id=reference_id,
+            layout=layout,
+            camera=replace(camera, distortion=()),
+            exif=exif,
+            corner_sigma_px=corner_sigma_px,
+        )
+        markers = tuple(
+            replace(pm, corners_px=d.corners_px)
+            for pm, d in zip(plane.markers, detections, strict=True)
+        )
+        return replace(plane, markers=markers, camera=camera)
     if layout is not None and reference_id is None:
         on_board = [m for m in detections if m.id in layout.corners_mm]
         if on_board:
@@ -188,9 +207,11 @@ def fit_plane(
             g = _homography(square_mm(marker_size_mm), refs[0].corners_px)
             res = np.zeros((4, 2))
             break
-        g, _, res = _joint_fit(refs, marker_size_mm)
+        g, _, res = _joint_fit(refs, marker_size_mm)  # type: ignore[assignment]
         per = np.sqrt(np.mean(res.reshape(len(refs), 4, 2) ** 2, axis=(1, 2)))
-        limit = np.maximum(np.maximum(1.0, 4.0 * float(np.median(per))), 0.02 * np.array([m.side_px for m in refs]))
+        limit = np.maximum(
+            np.maximum(1.0, 4.0 * float(np.median(per))), 0.02 * np.array([m.side_px for m in refs])
+        )
         worst = int(np.argmax(per / limit))
         if per[worst] <= limit[worst]:
             break
@@ -202,9 +223,9 @@ def fit_plane(
     to_plane = np.linalg.inv(g)
     to_plane /= to_plane[2, 2]
     ref_ids = {m.id for m in refs}
-    markers = []
+    placed: list[PlaneMarker] = []
     for m in detections:
-        markers.append(
+        placed.append(
             PlaneMarker(
                 id=m.id,
                 dictionary=m.dictionary,
@@ -223,7 +244,7 @@ def fit_plane(
     cov = _homography_covariance(to_plane, refs, marker_size_mm, corner_sigma_px)
     return Plane(
         image_to_plane=to_plane,
-        markers=tuple(markers),
+        markers=tuple(placed),
         method="homography",
         reprojection_error_px=rms,
         points_used=4 * len(refs),
@@ -266,7 +287,10 @@ def _fit_board(
     rms = float(np.sqrt(np.mean(res**2))) if inl.sum() > 4 else 0.0
     if (~inl).any():
         warnings.append(f"{int((~inl).sum())} mat corner(s) did not fit the plane and were ignored")
-    sizes = {mid: float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1))) for mid, c in layout.corners_mm.items()}
+    sizes = {
+        mid: float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1)))
+        for mid, c in layout.corners_mm.items()
+    }
     markers = [
         PlaneMarker(
             id=m.id,
@@ -324,7 +348,7 @@ def _homography_covariance(
     for k in range(2 * n):
         s2 = src.copy().ravel()
         s2[k] += eps
-        s2 = s2.reshape(-1, 2)
+        s2 = s2.reshape(-1, 2)  # type: ignore[assignment]
         try:
             h2 = _homography(s2, dst)
         except CalibrationError:

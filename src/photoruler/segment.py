@@ -28,12 +28,13 @@ import numpy as np
 
 from .types import FloatArray, ObjectRegion, Plane, apply_homography
 
-CANNY_HIGH = 0.20  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
-CANNY_LOW = 0.09
+CANNY_HIGH = 0.15  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
+CANNY_LOW = 0.07
 MIN_OUTLINE_EDGE = 0.75 * CANNY_HIGH  # median edge strength along a real object's outline
 PAPER_TOLERANCE = 0.065  # max |log colour - paper model| of a region that is still paper
 _LOG_OFFSET = 4.0
-OFFSET_SMOOTH_POINTS = 1.0  # sigma of the outline smoothing, in points (~1 working px apart)
+OFFSET_SMOOTH_POINTS = 1.5  # sigma of the outline smoothing, in points (~1 working px apart)
+_PROFILE_INTERP = cv2.INTER_LINEAR
 _PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
 
 
@@ -73,7 +74,9 @@ def _gradients(logimg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _poly_terms(x: np.ndarray, y: np.ndarray, w: int, h: int) -> np.ndarray:
     u = x / w - 0.5
     v = y / h - 0.5
-    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v, u**3, v**3, u * u * v, u * v * v], axis=1)
+    return np.stack(
+        [np.ones_like(u), u, v, u * u, u * v, v * v, u**3, v**3, u * u * v, u * v * v], axis=1
+    )
 
 
 def _fit_paper_model(
@@ -177,10 +180,14 @@ def segment_objects(
         gap = max(0.08 * side, 6.0 * plane.mm_per_px)
         ring = ctr + (c_mm - ctr) * (1.0 + 2 * gap / side)
         t = np.linspace(0, 1, 9, endpoint=False)
-        pts_mm = np.concatenate([ring[k] + t[:, None] * (ring[(k + 1) % 4] - ring[k]) for k in range(4)])
+        pts_mm = np.concatenate(
+            [ring[k] + t[:, None] * (ring[(k + 1) % 4] - ring[k]) for k in range(4)]
+        )
         seed_pts.append(to_small(plane.to_image(pts_mm)))
     seeds = np.concatenate(seed_pts) if seed_pts else np.zeros((0, 2))
-    inside = (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
+    inside = (
+        (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
+    )
     seeds = np.round(seeds[inside]).astype(int)
     seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.zeros(0, int)
     seed_labels = seed_labels[seed_labels > 0]
@@ -210,12 +217,16 @@ def segment_objects(
         is_paper[i] = True
     min_region = max(12, int(0.00002 * h * w))
     model = _model_image(coef, w, h)
-    resid = (logimg - model).reshape(-1, logimg.shape[2])
+    diff = logimg - model
+    resid = diff.reshape(-1, logimg.shape[2])
     lab_flat = labels.ravel()
     counts = np.bincount(lab_flat, minlength=n_lab).astype(np.float64)
     counts[counts == 0] = 1
     means = np.stack(
-        [np.bincount(lab_flat, weights=resid[:, c], minlength=n_lab) / counts for c in range(resid.shape[1])],
+        [
+            np.bincount(lab_flat, weights=resid[:, c], minlength=n_lab) / counts
+            for c in range(resid.shape[1])
+        ],
         axis=1,
     )
     small_enough = stats[:, cv2.CC_STAT_AREA] >= min_region
@@ -226,10 +237,12 @@ def segment_objects(
 
     # the sheet: convex hull of the paper around the marker (the table outside is not searched;
     # a bright patch of a table must not stretch the sheet over it)
-    big = seed_lut.copy() if paper_labels else is_paper & (stats[:, cv2.CC_STAT_AREA] > 0.002 * h * w)
+    big = (
+        seed_lut.copy() if paper_labels else is_paper & (stats[:, cv2.CC_STAT_AREA] > 0.002 * h * w)
+    )
     # only pixels that look like paper themselves, and the largest solid piece of them: a
     # region that leaked into the table through a gap in the sheet's edge is cut off again
-    pix_ok = np.max(np.abs(logimg - model), axis=2) < 2.0 * tol
+    pix_ok = np.abs(diff).max(axis=2) < 2.0 * tol
     big_mask = (big[labels] & pix_ok).astype(np.uint8)
     big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
     n_b, lab_b, st_b, _ = cv2.connectedComponentsWithStats(big_mask, connectivity=4)
@@ -240,7 +253,9 @@ def segment_objects(
     if cnts:
         hull = cv2.convexHull(np.concatenate(cnts))
         cv2.fillPoly(sheet, [hull], 1)
-        sheet = cv2.erode(sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1)
+        sheet = cv2.erode(
+            sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1
+        )
     else:
         sheet[:] = 1
 
@@ -311,7 +326,9 @@ def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
     return np.stack([xs, ys], axis=1)[:n]
 
 
-def refine_outline(image: np.ndarray, pts_px: FloatArray, *, scale: float) -> tuple[FloatArray, float]:
+def refine_outline(
+    image: np.ndarray, pts_px: FloatArray, *, scale: float
+) -> tuple[FloatArray, float]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
     ``pts_px`` is a closed outline (full-resolution pixels) found on an image ``scale`` times
@@ -329,7 +346,7 @@ def refine_outline(image: np.ndarray, pts_px: FloatArray, *, scale: float) -> tu
     normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
     if area2 < 0:
         normal = -normal
-    reach_out = 2.0 * scale + 2.0
+    reach_out = 3.0 * scale + 3.0
     reach_in = 4.0 * scale + 3.0
     ds = 0.25 if scale <= 2 else 0.5
     s = np.arange(-reach_in, reach_out + 1e-9, ds)  # negative = inside
@@ -339,11 +356,11 @@ def refine_outline(image: np.ndarray, pts_px: FloatArray, *, scale: float) -> tu
         image,
         np.ascontiguousarray(g32[:, :, 0]),
         np.ascontiguousarray(g32[:, :, 1]),
-        cv2.INTER_LINEAR,
+        _PROFILE_INTERP,
         borderMode=cv2.BORDER_REPLICATE,
     )
     lin = samp.reshape(n, len(s), -1).astype(np.float64)
-    q = max(2, int(round(1.0 * scale / ds)))
+    q = max(2, round(1.0 * scale / ds))
     outside = np.median(lin[:, -q:, :], axis=1)  # (n, 3)
     inside = np.median(lin[:, :q, :], axis=1)
     # the channel with the largest relative contrast decides; the crossing itself is found in
@@ -367,7 +384,29 @@ def refine_outline(image: np.ndarray, pts_px: FloatArray, *, scale: float) -> tu
     # per-point noise would read as extra size: wild points are pulled back to their
     # neighbours (median), then the offsets are smoothed along the outline.
     offset = _circular_median(offset, 2)
-    refined = _smooth_closed(pts + offset[:, None] * normal, OFFSET_SMOOTH_POINTS)
+    # Noise on the outline would read as extra size (the rectangle rests on its extreme
+    # points), so the outline is smoothed. Smoothing shrinks curves by about s^2 / 2R; that
+    # shrink is estimated by smoothing once more and added back where it is small (gentle
+    # curves, a coin's rim), not at corners, which would overshoot.
+    raw = pts + offset[:, None] * normal
+    once = _smooth_closed(raw, OFFSET_SMOOTH_POINTS)
+    shrink = once - _smooth_closed(once, OFFSET_SMOOTH_POINTS)
+    # curvature from the turning of the outline over +-3 points: corners turn fast
+    t = np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0)
+    ang = np.unwrap(np.arctan2(t[:, 1], t[:, 0]))
+    turn = np.abs((np.roll(ang, -3) - np.roll(ang, 3) + np.pi) % (2 * np.pi) - np.pi)
+    arc = np.linalg.norm(np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0), axis=1) + 1e-9
+    radius = arc / np.maximum(turn, 1e-9)
+    # the smallest turning radius within +-4 points decides (a corner's flank counts too)
+    near = np.min(np.stack([np.roll(radius, k) for k in range(-4, 5)]), axis=0)
+    gain = np.clip((near - 6.0 * scale) / (6.0 * scale), 0.0, 1.0)
+    # along straight sides and gentle curves, smooth harder (and correct its shrink)
+    strong = _smooth_closed(raw, 3.0 * OFFSET_SMOOTH_POINTS)
+    strong = strong + (strong - _smooth_closed(strong, 3.0 * OFFSET_SMOOTH_POINTS))
+    far = np.min(np.stack([np.roll(radius, k) for k in range(-10, 11)]), axis=0)
+    gain2 = np.clip((far - 12.0 * scale) / (12.0 * scale), 0.0, 1.0)
+    refined = once + gain[:, None] * shrink
+    refined = refined + gain2[:, None] * (strong - refined)
     sharp = float(np.nanmedian(width)) if np.isfinite(width).any() else float(scale)
     return refined, sharp
 
@@ -393,23 +432,32 @@ def _edge_offsets(
     offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok)
     again = ok & ~np.isfinite(offset)
     if again.any():  # a blurred edge: a wider window
-        o2, w2 = _edge_pass(o[again], s, ds, max(2.0, 1.6 * scale), np.abs(contrast[again]), ok[again])
+        o2, w2 = _edge_pass(
+            o[again], s, ds, max(2.0, 1.6 * scale), np.abs(contrast[again]), ok[again]
+        )
         offset[again], width[again] = o2, w2
     return offset, width
 
 
 def _edge_pass(
-    o: np.ndarray, s: np.ndarray, ds: float, half_window_px: float, contrast: np.ndarray, ok: np.ndarray
+    o: np.ndarray,
+    s: np.ndarray,
+    ds: float,
+    half_window_px: float,
+    contrast: np.ndarray,
+    ok: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     n, k = o.shape
-    m = max(2, int(round(half_window_px / ds)))
+    m = max(2, round(half_window_px / ds))
     r = np.full_like(o, -1e30)
     r[:, m : k - m] = o[:, 2 * m :] - o[:, : k - 2 * m]
     rmax = r.max(axis=1)
     ok = ok & (rmax >= 0.3 * contrast)
     need = np.maximum(0.6 * rmax, 0.25 * contrast)
     peak = np.zeros_like(o, dtype=bool)
-    peak[:, 1:-1] = (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:]) & (r[:, 1:-1] > need[:, None])
+    peak[:, 1:-1] = (
+        (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:]) & (r[:, 1:-1] > need[:, None])
+    )
     has = peak.any(axis=1) & ok
     rows = np.arange(n)
     j = (k - 1) - np.argmax(peak[:, ::-1], axis=1)
@@ -427,6 +475,23 @@ def _edge_pass(
     a_px = m * ds
     sig2 = np.maximum(var * 2.5 - a_px**2 / 3.0, 0.04)
     return offset, np.where(np.isfinite(offset), np.sqrt(sig2), np.nan)
+
+
+def _smooth_offsets(offset: np.ndarray, normal: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing of offsets along a closed outline, across neighbours whose normals
+    agree within 30 degrees (a bilateral filter on the outline's direction)."""
+    n = len(offset)
+    r = min(int(np.ceil(2.5 * sigma)), max(1, n // 2 - 1))
+    acc = np.zeros(n)
+    wsum = np.zeros(n)
+    for k in range(-r, r + 1):
+        wk = np.exp(-0.5 * (k / sigma) ** 2)
+        nb = np.roll(normal, -k, axis=0)
+        same = np.einsum("ij,ij->i", normal, nb) > 0.866
+        w = wk * same
+        acc += w * np.roll(offset, -k)
+        wsum += w
+    return acc / np.maximum(wsum, 1e-12)
 
 
 def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:

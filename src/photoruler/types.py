@@ -27,7 +27,7 @@ from .errors import ConfigError
 if TYPE_CHECKING:  # pragma: no cover
     pass
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 ImageArray = NDArray[np.uint8]
 
 
@@ -154,16 +154,46 @@ class CameraModel:
     focal_source: str  # "profile", "exif", "exif-35mm", "homography" or "assumed"
     distortion: tuple[float, ...] = ()
     name: str | None = None
+    aspect: float = 1.0  # fy / fx
+    image_size_px: tuple[int, int] | None = None  # the size it was calibrated at
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.focal_px) and self.focal_px > 0):
-            raise ConfigError(f"focal length must be a positive number of pixels, got {self.focal_px}")
+            raise ConfigError(
+                f"focal length must be a positive number of pixels, got {self.focal_px}"
+            )
 
     @property
     def matrix(self) -> FloatArray:
         """The 3x3 camera matrix K."""
         cx, cy = self.principal_px
-        return np.array([[self.focal_px, 0, cx], [0, self.focal_px, cy], [0, 0, 1]], dtype=float)
+        fy = self.focal_px * self.aspect
+        return np.array([[self.focal_px, 0, cx], [0, fy, cy], [0, 0, 1]], dtype=float)
+
+    def undistort(self, points_px: FloatArray) -> FloatArray:
+        """Distorted image pixels -> ideal (pinhole) pixels of the same camera matrix."""
+        import cv2
+
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 1, 2)
+        if len(pts) == 0 or not self.distortion:
+            return pts.reshape(-1, 2).copy()
+        k = self.matrix
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
+        out = cv2.undistortPoints(pts, k, np.array(self.distortion), None, k, criteria=crit)
+        return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+    def distort(self, points_px: FloatArray) -> FloatArray:
+        """Ideal (pinhole) pixels -> distorted image pixels."""
+        import cv2
+
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+        if len(pts) == 0 or not self.distortion:
+            return pts.copy()
+        k = self.matrix
+        norm = (pts - k[:2, 2]) / np.array([k[0, 0], k[1, 1]])
+        obj = np.concatenate([norm, np.ones((len(norm), 1))], axis=1).reshape(-1, 1, 3)
+        out, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), k, np.array(self.distortion))
+        return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -249,12 +279,18 @@ class Plane:
         return np.linalg.inv(self.image_to_plane)
 
     def to_plane(self, points_px: FloatArray) -> FloatArray:
-        """Map ``(N, 2)`` image pixels to plane millimetres."""
-        return apply_homography(self.image_to_plane, points_px)
+        """Map ``(N, 2)`` image pixels to plane millimetres (lens distortion removed first)."""
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+        if self.camera is not None and self.camera.distortion:
+            pts = self.camera.undistort(pts)  # type: ignore[assignment]
+        return apply_homography(self.image_to_plane, pts)
 
     def to_image(self, points_mm: FloatArray) -> FloatArray:
-        """Map ``(N, 2)`` plane millimetres to image pixels."""
-        return apply_homography(self.plane_to_image, points_mm)
+        """Map ``(N, 2)`` plane millimetres to image pixels (lens distortion applied)."""
+        pts = apply_homography(self.plane_to_image, points_mm)
+        if self.camera is not None and self.camera.distortion:
+            pts = self.camera.distort(pts)
+        return pts
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -21,7 +21,7 @@ _SAMPLES = 48
 
 def _local_mm_per_px(plane: Plane, pts_px: FloatArray) -> float:
     c = pts_px.mean(axis=0)
-    probe = np.array([c, c + [1.0, 0.0], c + [0.0, 1.0]])
+    probe = np.array([c, c + np.array([1.0, 0.0]), c + np.array([0.0, 1.0])])
     mm = plane.to_plane(probe)
     a, b = mm[1] - mm[0], mm[2] - mm[0]
     return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))

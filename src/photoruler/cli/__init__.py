@@ -25,7 +25,7 @@ def one_line(text: str) -> str:
 class PhotorulerGroup(click.Group):
     """A click group whose every failure is reported as one ``Error: ...`` line."""
 
-    def main(  # type: ignore[override]
+    def main(
         self,
         args: Any = None,
         prog_name: str | None = None,
@@ -36,7 +36,9 @@ class PhotorulerGroup(click.Group):
         argv = list(sys.argv[1:] if args is None else args)
         debug = "--debug" in argv or os.environ.get("PHOTORULER_DEBUG") == "1"
         try:
-            rv = super().main(args=argv, prog_name=prog_name or "photoruler", standalone_mode=False, **extra)
+            rv = super().main(
+                args=argv, prog_name=prog_name or "photoruler", standalone_mode=False, **extra
+            )
         except click.exceptions.Exit as e:
             sys.exit(e.exit_code)
         except click.Abort:

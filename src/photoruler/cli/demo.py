@@ -13,8 +13,12 @@ _STAMP = ".photoruler-demo"
 
 
 @click.command()
-@click.option("--out", "out_dir", default="demo-out", show_default=True, help="Folder for the demo's files.")
-@click.option("--force", is_flag=True, help="Write into an existing folder that is not a demo folder.")
+@click.option(
+    "--out", "out_dir", default="demo-out", show_default=True, help="Folder for the demo's files."
+)
+@click.option(
+    "--force", is_flag=True, help="Write into an existing folder that is not a demo folder."
+)
 def demo(out_dir: str, force: bool) -> None:
     """Measure a built-in example photo (no photo or printer needed).
 
@@ -24,18 +28,20 @@ def demo(out_dir: str, force: bool) -> None:
     """
     import cv2
 
-    from ..pipeline import measure_image
     from ..config import MeasureOptions
     from ..io import from_array
+    from ..pipeline import measure_image
+    from ..report.annotate import annotate
     from ..report.csv_report import write_csv
     from ..report.json_report import dumps
-    from ..report.annotate import annotate
     from ..synth import demo_scene, render
     from .measure import print_table
 
     out = Path(out_dir)
     if out.exists() and any(out.iterdir()) and not (out / _STAMP).exists() and not force:
-        raise OutputExistsError(f"{out} exists and is not a photoruler demo folder; use --out or --force")
+        raise OutputExistsError(
+            f"{out} exists and is not a photoruler demo folder; use --out or --force"
+        )
     out.mkdir(parents=True, exist_ok=True)
     (out / _STAMP).write_text("files in this folder are rewritten by 'photoruler demo'\n")
     scene = demo_scene()
@@ -58,15 +64,19 @@ def demo(out_dir: str, force: bool) -> None:
     for t in truth.objects:
         best = _match(m, t.center_px)
         if best is None:
-            click.echo(f"  {t.kind:<14} true {t.visible_length_mm:7.1f} x {t.visible_width_mm:6.1f} mm   NOT FOUND")
+            click.echo(
+                f"  {t.kind:<14} true {t.visible.length_mm:7.1f} x {t.visible.width_mm:6.1f} mm   NOT FOUND"
+            )
             continue
-        el = 100 * (best.length_mm - t.visible_length_mm) / t.visible_length_mm
-        ew = 100 * (best.width_mm - t.visible_width_mm) / t.visible_width_mm
+        el = 100 * (best.length_mm - t.visible.length_mm) / t.visible.length_mm
+        ew = 100 * (best.width_mm - t.visible.width_mm) / t.visible.width_mm
         click.echo(
-            f"  {t.kind:<14} true {t.visible_length_mm:7.1f} x {t.visible_width_mm:6.1f} mm   "
+            f"  {t.kind:<14} true {t.visible.length_mm:7.1f} x {t.visible.width_mm:6.1f} mm   "
             f"measured {best.length_mm:7.1f} x {best.width_mm:6.1f} mm   error {el:+.2f} % / {ew:+.2f} %"
         )
-    click.echo(f"\nwrote {photo}, measurement.json, measurements.csv, annotated.jpg, outlines in {out}/")
+    click.echo(
+        f"\nwrote {photo}, measurement.json, measurements.csv, annotated.jpg, outlines in {out}/"
+    )
 
 
 def _match(m, center_px):  # type: ignore[no-untyped-def]

@@ -8,7 +8,14 @@ from typing import Any
 
 import click
 
-from ..config import DEFAULT_DICTIONARY, DEFAULT_MAX_PIXELS, UNITS_PER_MM, MeasureOptions, parse_heights, parse_length_mm
+from ..config import (
+    DEFAULT_DICTIONARY,
+    DEFAULT_MAX_PIXELS,
+    UNITS_PER_MM,
+    MeasureOptions,
+    parse_heights,
+    parse_length_mm,
+)
 from ..errors import ConfigError, MarkerNotFoundError, NoObjectError, OutputExistsError
 from ..types import Measurement
 from .batch import (
@@ -46,7 +53,12 @@ def marker_options(fn: Any) -> Any:
             help=f"Marker dictionary (default {DEFAULT_DICTIONARY}), e.g. DICT_4X4_50, "
             "DICT_APRILTAG_36H11, or an OpenCV dictionary .yml file.",
         ),
-        click.option("--marker-id", type=int, default=None, help="Only this marker defines the plane; others are measured."),
+        click.option(
+            "--marker-id",
+            type=int,
+            default=None,
+            help="Only this marker defines the plane; others are measured.",
+        ),
         click.option("--inverted", is_flag=True, help="Also find white-on-black markers."),
         click.option(
             "--corners",
@@ -63,7 +75,12 @@ def marker_options(fn: Any) -> Any:
             show_default=True,
             help="Refuse images with more pixels than this.",
         ),
-        click.option("--object-height", metavar="MM", default=None, help="Object height for the footprint correction: 25, or per id 0:25,2:8."),
+        click.option(
+            "--object-height",
+            metavar="MM",
+            default=None,
+            help="Object height for the footprint correction: 25, or per id 0:25,2:8.",
+        ),
     ]
     for o in reversed(opts):
         fn = o(fn)
@@ -125,7 +142,15 @@ def print_table(m: Measurement, units: str) -> None:
         f"plane from {how}, {m.plane.mm_per_px:.3f} mm/px at the marker"
     )
     t = Table(show_edge=False, header_style="bold")
-    for col in ("id", f"length {units}", f"width {units}", "±95 %", f"area {units}²", "angle °", "notes"):
+    for col in (
+        "id",
+        f"length {units}",
+        f"width {units}",
+        "±95 %",
+        f"area {units}²",
+        "angle °",
+        "notes",
+    ):
         t.add_column(col, justify="right" if col != "notes" else "left")
     for o in m.objects:
         pm = ""
@@ -161,7 +186,13 @@ def print_warnings(m: Measurement) -> None:
 @click.command()
 @click.argument("images", nargs=-1, required=True)
 @marker_options
-@click.option("--units", type=click.Choice(list(UNITS_PER_MM)), default="mm", show_default=True, help="Display units (JSON is always mm).")
+@click.option(
+    "--units",
+    type=click.Choice(list(UNITS_PER_MM)),
+    default="mm",
+    show_default=True,
+    help="Display units (JSON is always mm).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the JSON document on stdout.")
 @click.option("--csv", "csv_path", metavar="FILE", help="Write one CSV row per object.")
 @click.option(
@@ -175,8 +206,20 @@ def print_warnings(m: Measurement) -> None:
     "OUT/annotated/.",
 )
 @click.option("--force", is_flag=True, help="Overwrite existing output files.")
-@click.option("--camera", "camera_name", metavar="NAME", default=None, help="A saved camera profile (photoruler calibrate).")
-@click.option("--calibration", "calibration_file", metavar="FILE", default=None, help="A camera calibration JSON file.")
+@click.option(
+    "--camera",
+    "camera_name",
+    metavar="NAME",
+    default=None,
+    help="A saved camera profile (photoruler calibrate).",
+)
+@click.option(
+    "--calibration",
+    "calibration_file",
+    metavar="FILE",
+    default=None,
+    help="A camera calibration JSON file.",
+)
 @batch_options
 def measure(
     images: tuple[str, ...],
@@ -253,7 +296,9 @@ def measure(
             ) from None
         raise
     if opts.marker_size_mm is None and m.plane.method != "board":
-        raise ConfigError("no printed mat recognised: give the marker's size with --marker-size (e.g. --marker-size 50)")
+        raise ConfigError(
+            "no printed mat recognised: give the marker's size with --marker-size (e.g. --marker-size 50)"
+        )
     if as_json:
         from ..report.json_report import dumps
 
@@ -270,6 +315,7 @@ def measure(
     write_single_outputs(m, batch_opts, force)
     if not m.objects:
         raise NoObjectError(f"no object found on the sheet in {os.path.basename(m.image)}")
+    return None
 
 
 def write_annotated(m: Measurement, path: str, *, units: str = "mm") -> None:
@@ -281,7 +327,9 @@ def write_annotated(m: Measurement, path: str, *, units: str = "mm") -> None:
 
     img = annotate(load_image(m.image).pixels, m, units=units)
     ext = Path(path).suffix.lower() or ".jpg"
-    ok, buf = cv2.imencode(ext, img, [cv2.IMWRITE_JPEG_QUALITY, 92] if ext in (".jpg", ".jpeg") else [])
+    ok, buf = cv2.imencode(
+        ext, img, [cv2.IMWRITE_JPEG_QUALITY, 92] if ext in (".jpg", ".jpeg") else []
+    )
     if not ok:
         raise ConfigError(f"cannot write an image as {ext!r}: use .jpg or .png")
     Path(path).write_bytes(buf.tobytes())

@@ -9,7 +9,14 @@ from ..config import UNITS_PER_MM
 from ..geometry import min_area_rect, rect_corners
 from ..types import ImageArray, Measurement
 
-_COLOURS = [(60, 200, 60), (255, 160, 0), (0, 140, 255), (230, 60, 230), (0, 220, 220), (255, 80, 80)]
+_COLOURS = [
+    (60, 200, 60),
+    (255, 160, 0),
+    (0, 140, 255),
+    (230, 60, 230),
+    (0, 220, 220),
+    (255, 80, 80),
+]
 
 
 def _fmt(v_mm: float, units: str) -> str:
@@ -17,7 +24,9 @@ def _fmt(v_mm: float, units: str) -> str:
     return f"{v:.1f}" if units == "mm" else f"{v:.2f}"
 
 
-def label_text(o_length: float, o_width: float, sigma: tuple[float, float] | None, units: str) -> str:
+def label_text(
+    o_length: float, o_width: float, sigma: tuple[float, float] | None, units: str
+) -> str:
     """``"177.2 ± 0.4 × 45.0 ± 0.3 mm"`` (or without ± when no uncertainty is known)."""
     if sigma is None:
         return f"{_fmt(o_length, units)} x {_fmt(o_width, units)} {units}"
@@ -35,7 +44,7 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     """
     out = np.array(image, dtype=np.uint8, copy=True)
     if out.ndim == 2:
-        out = cv2.cvtColor(out, cv2.COLOR_GRAY2BGR)
+        out = np.asarray(cv2.cvtColor(out, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
     h, w = out.shape[:2]
     diag = float(np.hypot(w, h))
     thick = max(1, round(diag / 900))
@@ -51,14 +60,24 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
         colour = (255, 0, 255) if mk.reference else (200, 120, 200)
         cv2.polylines(out, [poly(mk.corners_px)], True, colour, thick, cv2.LINE_AA, shift)
         tl = mk.corners_px[0]
-        cv2.putText(out, f"id {mk.id}", (int(tl[0]), int(tl[1] - 4 * thick)), font, font_scale * 0.7,
-                    colour, thick, cv2.LINE_AA)
+        cv2.putText(
+            out,
+            f"id {mk.id}",
+            (int(tl[0]), int(tl[1] - 4 * thick)),
+            font,
+            font_scale * 0.7,
+            colour,
+            thick,
+            cv2.LINE_AA,
+        )
     for o in m.objects:
         colour = _COLOURS[o.id % len(_COLOURS)]
         cv2.polylines(out, [poly(o.contour_px)], True, colour, thick, cv2.LINE_AA, shift)
         c, length, width, angle = min_area_rect(o.contour_mm)
         box_px = m.plane.to_image(rect_corners(c, length, width, angle))
-        cv2.polylines(out, [poly(box_px)], True, (0, 0, 255), max(1, thick // 2), cv2.LINE_AA, shift)
+        cv2.polylines(
+            out, [poly(box_px)], True, (0, 0, 255), max(1, thick // 2), cv2.LINE_AA, shift
+        )
         sig = (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None
         text = f"#{o.id} " + label_text(o.length_mm, o.width_mm, sig, units)
         (tw, th), base = cv2.getTextSize(text, font, font_scale, thick)

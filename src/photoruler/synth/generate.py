@@ -223,7 +223,7 @@ def _random_object(rng: np.random.Generator, prof: _Profile, center: FloatArray)
     if prof.heights == "thick":
         height = float(rng.uniform(10.0, 40.0))
     else:  # paper-thin: drawn as the footprint, so the visible outline is the footprint
-        height = 0.0 if rng.random() < 0.6 else float(rng.uniform(0.05, 0.45))
+        height = 0.0
     texture = None
     if kind != "pen" and rng.random() < 0.3:
         texture = str(rng.choice(["stripes", "noise", "print"]))
@@ -287,6 +287,21 @@ def random_scene(
     image_size_px: tuple[int, int] | None = None,
 ) -> Scene:
     """A random scene of one category, the same for the same ``(seed, category, size)``.
+
+    Every category: one DICT_5X5_50 marker (30-100 mm, 100 px to 30 % of the short image side,
+    with a one-module quiet zone, on the sheet), a 65-75 degree diagonal field of view, roll and
+    azimuth anywhere, 1-4 paper-thin objects (drawn as their footprint; 20-250 mm long, 6 mm
+    apart and from the quiet zone, fully inside the image, at least 8 px wide), mixed colours,
+    some textured, soft shadows, mild uneven light, noise 1-4 levels, blur 0.4-1.2 px, JPEG
+    80-95 half the time, dust specks (never objects) in half the scenes. Then per category:
+
+    * ``flat`` tilt 0-5; ``tilt_mid`` 15-35; ``tilt_steep`` 35-55 degrees;
+    * ``shadows``: tilt 0-35, shadows 25-35 % dark, light field down to 0.65, strong vignetting;
+    * ``small_marker``: 1920 x 1080 by default, the marker 60-90 px wide;
+    * ``clutter``: 5-8 objects up to 120 mm, the whole sheet in view with table around it;
+    * ``light_grey``: objects BGR 170-205 on paper 225-245;
+    * ``thick``: boxes and cylinders 10-40 mm high (side walls drawn), tilt 0-45;
+    * ``lens``: radial distortion k1 in [-0.25, -0.1], k2 in [0, 0.03], objects near the edges.
 
     Args:
         seed: any non-negative integer.

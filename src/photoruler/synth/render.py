@@ -15,6 +15,7 @@ Pipeline: table -> sheet -> markers -> dust specks -> soft shadows -> objects (f
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -583,7 +584,19 @@ def _truth_step(obj: SceneObject) -> float:
     return geo.arc_step_for_sagitta(radius, TRUTH_SAGITTA_MM)
 
 
-def _footprint_measures(obj: SceneObject, foot: FloatArray) -> dict[str, object]:
+class _Measures(NamedTuple):
+    length_mm: float
+    width_mm: float
+    angle_deg: float
+    area_mm2: float
+    perimeter_mm: float
+    feret_max_mm: float
+    feret_min_mm: float
+    center_mm: tuple[float, float]
+
+
+def _footprint_measures(obj: SceneObject, foot: FloatArray) -> _Measures:
+    """Analytic measures for rect, rounded_rect and circle; from ``foot`` for the others."""
     if obj.kind in ("rect", "rounded_rect", "circle"):
         if obj.kind == "circle":
             d = obj.size_mm[0]
@@ -599,27 +612,27 @@ def _footprint_measures(obj: SceneObject, foot: FloatArray) -> dict[str, object]
             fmin = width
             period = 90.0 if abs(length - width) < 1e-12 else 180.0
             angle = obj.rotation_deg % period
-        return {
-            "length_mm": float(length),
-            "width_mm": float(width),
-            "angle_deg": float(angle),
-            "area_mm2": float(area),
-            "perimeter_mm": float(perim),
-            "feret_max_mm": float(fmax),
-            "feret_min_mm": float(fmin),
-            "center_mm": (float(obj.center_mm[0]), float(obj.center_mm[1])),
-        }
+        return _Measures(
+            float(length),
+            float(width),
+            float(angle),
+            float(area),
+            float(perim),
+            float(fmax),
+            float(fmin),
+            (float(obj.center_mm[0]), float(obj.center_mm[1])),
+        )
     center, length, width, angle, fmin = geo.min_area_rect(foot)
-    return {
-        "length_mm": length,
-        "width_mm": width,
-        "angle_deg": angle,
-        "area_mm2": geo.signed_area(foot),
-        "perimeter_mm": geo.perimeter(foot),
-        "feret_max_mm": geo.feret_max(foot),
-        "feret_min_mm": fmin,
-        "center_mm": (float(center[0]), float(center[1])),
-    }
+    return _Measures(
+        length,
+        width,
+        angle,
+        geo.signed_area(foot),
+        geo.perimeter(foot),
+        geo.feret_max(foot),
+        fmin,
+        (float(center[0]), float(center[1])),
+    )
 
 
 def _densify(ring: FloatArray, step: float) -> FloatArray:
@@ -648,11 +661,11 @@ def _object_truth(scene: Scene, i: int, obj: SceneObject) -> ObjectTruth:
     vis = visible_outline_mm(cam, obj, foot)
     if obj.thin:
         visible = VisibleTruth(
-            length_mm=float(meas["length_mm"]),  # type: ignore[arg-type]
-            width_mm=float(meas["width_mm"]),  # type: ignore[arg-type]
-            angle_deg=float(meas["angle_deg"]),  # type: ignore[arg-type]
-            area_mm2=float(meas["area_mm2"]),  # type: ignore[arg-type]
-            center_mm=meas["center_mm"],  # type: ignore[arg-type]
+            length_mm=meas.length_mm,
+            width_mm=meas.width_mm,
+            angle_deg=meas.angle_deg,
+            area_mm2=meas.area_mm2,
+            center_mm=meas.center_mm,
             outline_mm=vis,
         )
     else:
@@ -667,23 +680,28 @@ def _object_truth(scene: Scene, i: int, obj: SceneObject) -> ObjectTruth:
         or contour_px[:, 0].max() > w - 1.5
         or contour_px[:, 1].max() > h - 1.5
     )
-    center_mm = meas["center_mm"]
-    cpx = cam.project(np.array([center_mm]))[0]
+    center_mm = meas.center_mm
+    c = np.array(center_mm)
+    near = cam.project(np.array([c, c + np.array([0.5, 0.0]), c + np.array([0.0, 0.5])]))
+    cpx = near[0]
+    scale = float(np.linalg.norm(near[1] - cpx) + np.linalg.norm(near[2] - cpx))  # 2 x 0.5 mm
     return ObjectTruth(
         id=i,
         kind=obj.kind,
         name=obj.name,
         height_mm=float(obj.height_mm),
         footprint_mm=foot,
-        length_mm=float(meas["length_mm"]),  # type: ignore[arg-type]
-        width_mm=float(meas["width_mm"]),  # type: ignore[arg-type]
-        angle_deg=float(meas["angle_deg"]),  # type: ignore[arg-type]
-        area_mm2=float(meas["area_mm2"]),  # type: ignore[arg-type]
-        perimeter_mm=float(meas["perimeter_mm"]),  # type: ignore[arg-type]
-        feret_max_mm=float(meas["feret_max_mm"]),  # type: ignore[arg-type]
-        feret_min_mm=float(meas["feret_min_mm"]),  # type: ignore[arg-type]
-        center_mm=center_mm,  # type: ignore[arg-type]
+        length_mm=meas.length_mm,
+        width_mm=meas.width_mm,
+        angle_deg=meas.angle_deg,
+        area_mm2=meas.area_mm2,
+        perimeter_mm=meas.perimeter_mm,
+        feret_max_mm=meas.feret_max_mm,
+        feret_min_mm=meas.feret_min_mm,
+        equivalent_diameter_mm=math.sqrt(4.0 * meas.area_mm2 / math.pi),
+        center_mm=center_mm,
         center_px=(float(cpx[0]), float(cpx[1])),
+        px_per_mm=scale,
         visible=visible,
         touches_border=touches,
         contour_px=contour_px,

@@ -166,7 +166,7 @@ class CameraSpec:
         """Project plane points at a height into output pixels, distortion applied."""
         cam = self.to_camera(points_mm, height_mm)
         xy = cam[:, :2] / cam[:, 2:3]
-        xy = self.distort_normalized(xy)
+        xy = self.distort_normalized(xy)  # type: ignore[assignment]
         k = self.matrix
         return np.column_stack([k[0, 0] * xy[:, 0] + k[0, 2], k[1, 1] * xy[:, 1] + k[1, 2]])
 
@@ -272,6 +272,10 @@ class SceneMarker:
 @dataclass(frozen=True, slots=True, eq=False)
 class SceneObject:
     """An extruded solid standing on the plane (``height_mm = 0``: paper-thin).
+
+    Objects under 0.5 mm are drawn as their footprint alone (no walls, top at z = 0), so their
+    visible outline is exactly the footprint; thicker ones get side walls and a top face at
+    ``height_mm`` and must be convex.
 
     ``size_mm``: rect ``(length, width)``; rounded_rect ``(length, width, radius)``; circle
     ``(diameter,)``; pen ``(length, width)`` (rounded back, conical tip); polygon: ignored, the

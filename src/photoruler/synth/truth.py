@@ -74,8 +74,10 @@ class ObjectTruth(_ToDict):
     perimeter_mm: float
     feret_max_mm: float
     feret_min_mm: float
+    equivalent_diameter_mm: float  # of the circle with the same area
     center_mm: tuple[float, float]  # min-area rectangle's centre
     center_px: tuple[float, float]  # its projection (distortion applied)
+    px_per_mm: float  # image scale at the centre: mean of the x and y axes' px per mm
     visible: VisibleTruth
     touches_border: bool
     contour_px: FloatArray  # (N, 2) the silhouette's outline in the image (distortion applied)
@@ -142,8 +144,9 @@ class Truth(_ToDict):
 def save_scene(path_stem: str | Path, image: ImageArray, truth: Truth) -> tuple[Path, Path]:
     """Write ``<stem>.png`` (``.jpg`` when the scene was JPEG-encoded) and ``<stem>.json``.
 
-    The JPEG is the very byte stream the renderer decoded (same quality, so re-encoding the
-    decoded pixels at that quality is not identical: prefer PNG for exactness).
+    ``image`` already went through the scene's JPEG quality inside :func:`render`; the ``.jpg``
+    stores it again at quality 100 (its pixels may differ from ``image`` by a level or two).
+    The JSON is ``truth.to_dict()`` plus ``"image"``, the image's file name.
 
     Returns:
         ``(image_path, json_path)``.
