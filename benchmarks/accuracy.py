@@ -141,6 +141,28 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 [(o.length_mm, o.width_mm, o.center_px, None) for o in th_objs],
                 time.perf_counter() - t0,
             )
+            if cat == "lens":
+                from photoruler.types import CameraModel
+
+                k = np.asarray(truth.camera.K, float)
+                cam = CameraModel(
+                    focal_px=float(k[0, 0]),
+                    principal_px=(float(k[0, 2]), float(k[1, 2])),
+                    focal_source="profile",
+                    distortion=tuple(float(v) for v in truth.camera.distortion),
+                    name="synthetic",
+                    aspect=float(k[1, 1] / k[0, 0]),
+                )
+                t0 = time.perf_counter()
+                try:
+                    m2 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam)
+                    rep_c = [
+                        (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                        for o in m2.objects
+                    ]
+                except photoruler.PhotorulerError:
+                    rep_c = []
+                _score(pr_h, truth, rep_c, time.perf_counter() - t0)
             if cat == "thick":
                 heights = {}
                 t0 = time.perf_counter()
@@ -175,14 +197,15 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 except photoruler.PhotorulerError:
                     rep_h = []
                 _score(pr_h, truth, rep_h, time.perf_counter() - t0, kind="footprint")
-        lines.append(pr.row(cat, "photoruler"))
+        rows = [pr.row(cat, "photoruler")]
         if cat == "thick":
-            lines.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))
-        lines.append(th.row(cat, "thesis"))
-        print(lines[-1 - (cat == "thick") - 1], flush=True)
-        if cat == "thick":
-            print(lines[-2], flush=True)
-        print(lines[-1], flush=True)
+            rows.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))
+        if cat == "lens":
+            rows.append(pr_h.row(cat + " (--camera profile)", "photoruler"))
+        rows.append(th.row(cat, "thesis"))
+        for r in rows:
+            print(r, flush=True)
+        lines.extend(rows)
     return lines
 
 

@@ -138,7 +138,7 @@ def child_thesis(folder: Path) -> dict[str, Any]:
     files = sorted(folder.glob("*.jpg"))
     cv2.setNumThreads(1)
     trace = []
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     ok = 0
     for p in files:
         img = cv2.imread(str(p))
@@ -153,8 +153,10 @@ def child_thesis(folder: Path) -> dict[str, Any]:
     return {
         "images": len(files),
         "measured": ok,
+        "failed": len(files) - ok,
         "seconds": dt,
         "images_per_s": len(files) / dt,
+        "cpu_s_per_image": (time.process_time() - cpu0) / max(1, len(files)),
         "workers": {"main": {"peak_mb": _peak_rss_mb(), "trace_mb": trace}},
     }
 
@@ -192,12 +194,17 @@ def child_photoruler(folder: Path, out: Path, jobs: int, dask: bool) -> dict[str
         pid: {"peak_mb": s.worker_peak_rss_mb[pid], "trace_mb": s.worker_rss_mb.get(pid, [])}
         for pid in s.worker_peak_rss_mb
     }
+    cpu = [
+        json.loads(p.read_text()).get("cpu_seconds", 0.0)
+        for p in (out / ".photoruler" / "done").glob("*.json")
+    ]
     return {
         "images": s.total,
         "measured": s.measured,
         "failed": s.failed,
         "seconds": dt,
         "images_per_s": s.total / dt if dt else 0.0,
+        "cpu_s_per_image": sum(cpu) / max(1, len(cpu)),
         "workers": workers,
     }
 
@@ -279,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {row} #{rep + 1}: {_brief(r)}", file=sys.stderr)
         for row in rows:  # the best of the repeats (the least disturbed by other work)
             ok = [r for r in runs[row] if "images_per_s" in r]
-            results[row] = max(ok, key=lambda r: r["images_per_s"]) if ok else runs[row][-1]
+            best = max(ok, key=lambda r: (-r.get("failed", 0), r["images_per_s"]), default=None)
+            results[row] = best or runs[row][-1]
             results[row]["all_images_per_s"] = [r.get("images_per_s") for r in runs[row]]
         print(table(results, a))
         if a.json:
@@ -315,13 +323,14 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
         f"{os.cpu_count()} CPU cores, best of {a.repeat} interleaved run(s)",
         "",
         "| run | images/s | vs --jobs 1 | peak RSS per worker (MB) "
-        "| RSS growth, first to last quarter (MB) | failed | load avg before/after | all runs |",
-        "|---|---:|---:|---:|---:|---:|---:|---|",
+        "| RSS growth, first to last quarter (MB) | failed | CPU s per image "
+        "| load avg before/after | all runs (images/s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     base = results.get("jobs1", {}).get("images_per_s")
     for row, r in results.items():
         if "images_per_s" not in r:
-            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | | | |")
+            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | | | | |")
             continue
         peaks = [w["peak_mb"] for w in r["workers"].values()]
         growth = [_growth_mb(w["trace_mb"]) for w in r["workers"].values()]
@@ -329,7 +338,7 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
         lines.append(
             f"| {NAMES[row]} | {r['images_per_s']:.3f} | {rel} | "
             f"{max(peaks, default=0):.0f} | {max(growth, default=0):+.0f} | "
-            f"{r.get('failed', r['images'] - r.get('measured', r['images']))} | "
+            f"{r.get('failed', 0)} | {r.get('cpu_s_per_image', 0):.3f} | "
             f"{r['load_avg'][0]:.1f} / {r['load_avg'][1]:.1f} | "
             f"{', '.join(f'{v:.3f}' for v in r['all_images_per_s'] if v)} |"
         )

@@ -26,9 +26,6 @@ from photoruler.batch import (
 from photoruler.config import MeasureOptions
 from photoruler.errors import ConfigError, OutputExistsError
 
-# TEMPORARY: photoruler/uncertainty.py uses np.cross on 2-D vectors (deprecated in NumPy 2)
-pytestmark = pytest.mark.filterwarnings("ignore:Arrays of 2-dimensional vectors:DeprecationWarning")
-
 # ~0.1 s per photo: small, sharp, top-down; corner refinement kept cheap for speed
 OPTIONS = MeasureOptions(marker_size_mm=50.0, corner_refinement="subpix", uncertainty_samples=8)
 

@@ -123,7 +123,7 @@ class BatchSummary:
     """What a batch run did. ``exit_code``: 0 all measured, 1 some failed, 130 interrupted."""
 
     out_dir: str
-    total: int = 0  # files in the results (this run and resumed ones)
+    total: int = 0  # files to measure (given, and in the results of resumed runs)
     measured: int = 0  # files measured (in the results)
     failed: int = 0  # files in failures.csv
     skipped: int = 0  # files already done by an earlier run (resume)
@@ -543,7 +543,7 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
     there directly; otherwise (Dask, where workers may not share a disk) their bytes come
     back in ``result["artifacts"]``.
     """
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     if task.get("one_thread"):  # a Dask worker
         _init_worker()
         _tune_malloc()
@@ -592,6 +592,7 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
         res.update(ok=False, retry=True, failure=["internal", 1, msg])
         res.pop("document", None)
     res["seconds"] = round(time.perf_counter() - t0, 4)
+    res["cpu_seconds"] = round(time.process_time() - cpu0, 4)  # all threads of this process
     res["rss_mb"] = round(_peak_rss_mb(), 1)
     res["rss_now_mb"] = round(_rss_now_mb(), 1)
     return res
@@ -1065,7 +1066,7 @@ def run_batch(
         finally:
             ok, failed, objects = res.rebuild(order)
             summary.measured, summary.failed, summary.objects = ok, failed, objects
-            summary.total = ok + failed
+            summary.total = max(ok + failed, len(files) + len(input_failures))
             summary.seconds = time.perf_counter() - t0
         return summary
 

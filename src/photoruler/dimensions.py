@@ -11,35 +11,53 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .geometry import feret_diameters, min_area_rect, perimeter, polygon_area, raise_to_plane
+from .errors import ConfigError
+from .geometry import convex_hull, feret_diameters, min_area_rect, perimeter, polygon_area
 from .types import FloatArray, ObjectMeasurement, ObjectRegion, Plane, Uncertainty
 
 
 def footprint_from_outline(
-    outline_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float
+    outline_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float, *, directions: int = 720
 ) -> FloatArray:
     """Recover a prism's footprint (z = 0) from its visible outline and its height.
 
-    Seen from a camera at C, the top face (height h) appears on the plane magnified about
-    the camera's foot point by H / (H - h): on the side of the outline facing away from the
-    camera the visible edge is the top face's, on the side facing it the bottom edge (the
-    wall between them faces the camera). Points of the far side are moved back to z = 0.
+    Seen from a camera centre C at height H, the top face (height h) appears on the plane
+    as the footprint F magnified about the camera's foot point c by k = H / (H - h), and the
+    visible outline S is the convex hull of F and that image. In support functions,
+    ``h_S(u) = max(h_F(u), k h_F(u) + (1 - k) c.u)``, which inverts direction by direction:
+    ``h_F(u) = (h_S(u) + (k - 1) c.u) / k`` where ``h_S(u) >= c.u`` (the top face's edge is
+    the outline there), else ``h_F(u) = h_S(u)`` (the bottom edge is). The footprint is the
+    polygon of those support lines: exact for convex objects, the convex hull otherwise.
     """
     q = np.asarray(outline_mm, float)
     if height_mm <= 0 or len(q) < 3:
         return q.copy()
-    n = len(q)
-    tang = np.roll(q, -2, axis=0) - np.roll(q, 2, axis=0)
-    area2 = float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
-    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
-    if area2 < 0:
-        normal = -normal
-    foot = np.asarray(camera_xyz_mm, float)[:2]
-    away = np.einsum("ij,ij->i", normal, q - foot[None, :]) > 0
-    lowered = raise_to_plane(q, camera_xyz_mm, height_mm)
-    out = np.where(away[:, None], lowered, q)
-    del n
-    return np.asarray(out)
+    cam = np.asarray(camera_xyz_mm, float)
+    big_h = float(cam[2])
+    if not big_h > height_mm:
+        raise ConfigError(
+            f"object height {height_mm:g} mm is not below the camera (about {big_h:.0f} mm above the plane)"
+        )
+    k = big_h / (big_h - height_mm)
+    hull = convex_hull(q)
+    theta = np.linspace(0.0, 2.0 * np.pi, directions, endpoint=False)
+    u = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    h_s = (hull @ u.T).max(axis=0)
+    cu = u @ cam[:2]
+    h_f = np.where(h_s >= cu, (h_s + (k - 1.0) * cu) / k, h_s)
+    u2 = np.roll(u, -1, axis=0)
+    h2 = np.roll(h_f, -1)
+    det = u[:, 0] * u2[:, 1] - u[:, 1] * u2[:, 0]
+    x = (h_f * u2[:, 1] - h2 * u[:, 1]) / det
+    y = (u[:, 0] * h2 - u2[:, 0] * h_f) / det
+    pts = np.stack([x, y], axis=1)
+    # keep the vertices inside every half-plane: where the recovered support function is not
+    # exactly convex, neighbouring lines would otherwise cross outside the footprint
+    inside = (pts @ u.T <= h_f[None, :] + 1e-6 * (1.0 + np.abs(h_f[None, :]))).all(axis=1)
+    pts = pts[inside & np.isfinite(pts).all(axis=1)]
+    if len(pts) < 3:
+        return hull
+    return convex_hull(pts)
 
 
 def measure_objects(

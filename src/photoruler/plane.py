@@ -241,6 +241,10 @@ def fit_plane(
     rms = float(np.sqrt(np.mean(res**2))) if len(refs) > 1 else 0.0
     cam, pose, cam_warn = estimate_camera(g, image_size_px=image_size_px, camera=camera, exif=exif)
     warnings.extend(cam_warn)
+    scale_xy = None
+    if len(refs) == 1 and refs[0].side_px >= PRINT_SCALE_MIN_MARKER_PX:
+        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "marker", 0.15)
+        warnings.extend(scale_warn)
     cov = _homography_covariance(to_plane, refs, marker_size_mm, corner_sigma_px)
     return Plane(
         image_to_plane=to_plane,
@@ -253,6 +257,7 @@ def fit_plane(
         corner_sigma_px=max(corner_sigma_px, rms),
         camera=cam,
         pose=pose,
+        scale_xy=scale_xy,
         covariance=cov,
         warnings=tuple(warnings),
     )
@@ -306,6 +311,12 @@ def _fit_board(
     area_mm = sum(_area(layout.corners_mm[m.id]) for m in on_board)
     cam, pose, cam_warn = estimate_camera(g, image_size_px=image_size_px, camera=camera, exif=exif)
     warnings.extend(cam_warn)
+    flags = np.asarray(inl, dtype=bool).reshape(-1, 4)
+    inlier_markers = {m.id for k, m in enumerate(on_board) if bool(flags[k].any())}
+    scale_xy = None
+    if len(inlier_markers) >= 2 or max(m.side_px for m in on_board) >= PRINT_SCALE_MIN_MARKER_PX:
+        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "mat", 0.02)
+        warnings.extend(scale_warn)
     return Plane(
         image_to_plane=to_plane,
         markers=tuple(markers),
@@ -318,6 +329,7 @@ def _fit_board(
         camera=cam,
         pose=pose,
         board=layout.name,
+        scale_xy=scale_xy,
         warnings=tuple(warnings),
     )
 
@@ -355,6 +367,114 @@ def _homography_covariance(
             return None
         jac[:, k] = (_pack(h2) - base) / eps
     return np.asarray(jac @ jac.T * sigma_px**2)
+
+
+#: x/y print-scale mismatch above which a warning is given, and above which the plane is refused.
+PRINT_SCALE_WARN = 0.01
+PRINT_SCALE_REFUSE = 0.03
+#: A single marker's aspect is only checked when it is at least this wide (pixels).
+PRINT_SCALE_MIN_MARKER_PX = 100.0
+# phone cameras: diagonal field of view between these (for a focal length the view cannot give)
+_FOV_RANGE_DEG = (50.0, 90.0)
+_RATIO_F_TOLERANCE = 0.003
+_KNOWN_F = ("profile", "exif", "exif-35mm")  # focal lengths a stretched print does not bias
+
+
+def _ratio_at(a: FloatArray, f: float) -> float:
+    c1 = np.array([a[0, 0] / f, a[1, 0] / f, a[2, 0]])
+    c2 = np.array([a[0, 1] / f, a[1, 1] / f, a[2, 1]])
+    return float(np.linalg.norm(c1) / np.linalg.norm(c2))
+
+
+def print_scale_from_homography(
+    plane_to_image: FloatArray,
+    principal_px: tuple[float, float],
+    *,
+    focal_px: float | None = None,
+    image_diagonal_px: float | None = None,
+    min_axis_tilt: float = 0.02,
+) -> float | None:
+    """The print's x/y scale ratio ``sx / sy`` implied by a plane_to_image homography.
+
+    With K (square pixels, principal point ``principal_px``) and ``K^-1 G = [c1 c2 c3]``, a
+    print scaled by ``(sx, sy)`` gives ``c1 = lam sx r1`` and ``c2 = lam sy r2``: ``c1 . c2 = 0``
+    holds whatever the stretch, so it alone gives the focal length, and ``|c1| / |c2|`` is then
+    ``sx / sy``. When that focal length is not observable (straight-on views, or a tilt about
+    one of the print's axes) the ratio is computed over every plausible phone focal length
+    (50-90 degrees diagonal field of view of ``image_diagonal_px``) and returned only if those
+    agree within 0.3 % (as they do near straight-on views). A known ``focal_px`` (a camera
+    profile or EXIF; not one estimated from the homography's ``|r1| = |r2|``, which a stretch
+    biases) is used as it is.
+
+    Returns:
+        ``sx / sy``, or None when the view cannot tell.
+
+    Examples:
+        >>> g = np.array([[1.02, 0.0, 10.0], [0.0, 1.0, 20.0], [0.0, 0.0, 1.0]])
+        >>> round(print_scale_from_homography(g, (0.0, 0.0), image_diagonal_px=2000.0), 4)
+        1.02
+    """
+    t = np.array([[1, 0, -principal_px[0]], [0, 1, -principal_px[1]], [0, 0, 1.0]])
+    a = t @ np.asarray(plane_to_image, dtype=np.float64)
+    if focal_px is not None:
+        return _ratio_at(a, float(focal_px))
+    diag = (
+        image_diagonal_px if image_diagonal_px is not None else 2.0 * float(np.hypot(*principal_px))
+    )
+    f_lo = diag / 2 / np.tan(np.radians(_FOV_RANGE_DEG[1] / 2))
+    f_hi = diag / 2 / np.tan(np.radians(_FOV_RANGE_DEG[0] / 2))
+    r_lo, r_hi = _ratio_at(a, f_lo), _ratio_at(a, f_hi)
+    if abs(r_lo / r_hi - 1.0) < _RATIO_F_TOLERANCE:
+        return 0.5 * (r_lo + r_hi)  # (near) straight-on: the focal length does not matter
+    # c1 . c2 = 0  ->  (a1x a2x + a1y a2y) / f^2 + a1z a2z = 0, pinned only when the plane is
+    # visibly tilted about both of its axes
+    f_mid = float(np.sqrt(f_lo * f_hi))
+    tilt_x = abs(a[2, 0]) * f_mid / max(float(np.hypot(a[0, 0], a[1, 0])), 1e-300)
+    tilt_y = abs(a[2, 1]) * f_mid / max(float(np.hypot(a[0, 1], a[1, 1])), 1e-300)
+    if min(tilt_x, tilt_y) < min_axis_tilt:
+        return None
+    f2 = -float(a[0, 0] * a[0, 1] + a[1, 0] * a[1, 1]) / float(a[2, 0] * a[2, 1])
+    if not f2 > 0:
+        return None
+    f = float(np.sqrt(f2))
+    if not 0.7 * f_lo <= f <= 1.4 * f_hi:
+        return None
+    return _ratio_at(a, f)
+
+
+def _print_scale_check(
+    g: FloatArray,
+    image_size_px: tuple[int, int],
+    camera: CameraModel | None,
+    what: str,
+    min_axis_tilt: float,
+) -> tuple[tuple[float, float] | None, list[str]]:
+    """``(scale_xy, warnings)`` of the print-scale check; raises above PRINT_SCALE_REFUSE."""
+    w, h = image_size_px
+    principal = camera.principal_px if camera is not None else ((w - 1) / 2.0, (h - 1) / 2.0)
+    known_f = camera.focal_px if camera is not None and camera.focal_source in _KNOWN_F else None
+    ratio = print_scale_from_homography(
+        g,
+        principal,
+        focal_px=known_f,
+        image_diagonal_px=float(np.hypot(w, h)),
+        min_axis_tilt=min_axis_tilt,
+    )
+    if ratio is None or not np.isfinite(ratio):
+        return None, []
+    off = abs(ratio - 1.0)
+    if off > PRINT_SCALE_REFUSE:
+        raise CalibrationError(
+            f"the {what}'s x and y scales differ by {100 * off:.1f} %: it was printed stretched "
+            "(fit to page?) — print at 100 % / actual size"
+        )
+    warnings = []
+    if off > PRINT_SCALE_WARN:
+        warnings.append(
+            f"the {what}'s x and y scales differ by {100 * off:.1f} %: was it printed stretched "
+            "(fit to page?) — print at 100 % / actual size; lengths may be off by as much"
+        )
+    return (float(ratio), 1.0), warnings
 
 
 def focal_from_homography(g: FloatArray, principal_px: tuple[float, float]) -> float | None:

@@ -35,6 +35,7 @@ PAPER_TOLERANCE = 0.065  # max |log colour - paper model| of a region that is st
 _LOG_OFFSET = 4.0
 OFFSET_SMOOTH_POINTS = 1.5  # sigma of the outline smoothing, in points (~1 working px apart)
 _PROFILE_INTERP = cv2.INTER_LINEAR
+_GAP = 5  # px: edge gaps this wide are closed before the regions are labelled
 _PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
 
 
@@ -161,7 +162,10 @@ def segment_objects(
     logimg = _log_image(small)
     dx, dy, mag = _gradients(logimg)
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
-    band = cv2.dilate(edges, np.ones((3, 3), np.uint8))
+    # close small gaps in the edge chains (an object's outline must not leak into the paper
+    # where its contrast dips for a few pixels), then give the lines some width
+    closed = cv2.morphologyEx(edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP)))
+    band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
         (band == 0).astype(np.uint8), connectivity=4
     )

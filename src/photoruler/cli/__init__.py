@@ -106,3 +106,6 @@ from .printables import board, marker, mat  # noqa: E402
 cli.add_command(marker)
 cli.add_command(mat)
 cli.add_command(board)
+from .calibrate import calibrate  # noqa: E402
+
+cli.add_command(calibrate)

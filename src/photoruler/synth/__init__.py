@@ -22,9 +22,11 @@ Examples:
 from __future__ import annotations
 
 from .generate import CATEGORIES, demo_scene, random_scene
+from .mat import mat_layout_name, mat_offset_mm, mat_scene
 from .render import render, scene_truth
 from .scene import (
     CameraSpec,
+    Ink,
     Lighting,
     Scene,
     SceneMarker,
@@ -40,6 +42,7 @@ __all__ = [
     "CATEGORIES",
     "CameraSpec",
     "CameraTruth",
+    "Ink",
     "Lighting",
     "MarkerTruth",
     "ObjectTruth",
@@ -53,6 +56,9 @@ __all__ = [
     "VisibleTruth",
     "demo_scene",
     "focal_from_fov",
+    "mat_layout_name",
+    "mat_offset_mm",
+    "mat_scene",
     "random_scene",
     "render",
     "save_scene",

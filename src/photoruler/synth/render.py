@@ -8,7 +8,7 @@ Convention:
     scene is drawn on a larger *undistorted* canvas and resampled through the radial model
     (``cv2.remap``) before the reduction.
 
-Pipeline: table -> sheet -> markers -> dust specks -> soft shadows -> objects (far to near) ->
+Pipeline: table -> sheet -> markers -> inks (print, fingers) -> dust specks -> soft shadows -> objects (far to near) ->
 [distortion] -> reduce -> light field and vignetting -> optical blur -> sensor noise -> [JPEG].
 """
 
@@ -235,10 +235,12 @@ def _affine(center: tuple[float, float], rotation_deg: float, scale: float = 1.0
     return np.array([[r[0, 0], r[0, 1], center[0]], [r[1, 0], r[1, 1], center[1]], [0, 0, 1.0]])
 
 
-def _draw_marker(cv: _Canvas, marker: SceneMarker) -> None:
+def _draw_marker(cv: _Canvas, marker: SceneMarker, printed: FloatArray | None = None) -> None:
     bits, segs, quads = _marker_geometry(marker)
     n = bits.shape[0]
     module_to_plane = _affine(marker.tl_mm, marker.rotation_deg, marker.size_mm / n)
+    if printed is not None:
+        module_to_plane = printed @ module_to_plane
     h = cv.cam.plane_to_image_at(0.0, cv.k) @ module_to_plane
     h_inv = np.asarray(np.linalg.inv(h), dtype=np.float64)
 
@@ -259,6 +261,22 @@ def _draw_marker(cv: _Canvas, marker: SceneMarker) -> None:
     got = raster.segments_coverage(seg_px, inside, quad_px, cv.shape)
     if got is not None:
         raster.composite(cv.image, got[0], got[1], np.asarray(marker.ink_bgr, np.float32))
+
+
+def _draw_inks(cv: _Canvas, scene: Scene) -> None:
+    s = scene.print_matrix()
+    for ink in scene.inks:
+        ring = ink.ring_mm
+        if ink.printed:
+            ring = ring @ s[:2, :2].T
+        cam = geo.clip_polygon(cv.cam.to_camera(ring), np.array([0.0, 0.0, 1.0]), _NEAR_MM)
+        if len(cam) < 3:
+            continue
+        uvw = cam @ cv.k.T
+        px = raster.clip_for_canvas(uvw[:, :2] / uvw[:, 2:3], cv.shape)
+        got = raster.ring_coverage(px, cv.shape) if len(px) >= 3 else None
+        if got is not None:
+            raster.composite(cv.image, got[0], got[1], np.asarray(ink.color_bgr, np.float32))
 
 
 def _draw_specks(cv: _Canvas, scene: Scene) -> None:
@@ -552,8 +570,10 @@ def render(scene: Scene, *, supersample: int | None = None) -> tuple[ImageArray,
     truth = scene_truth(scene, supersample=ss)
     cv = _Canvas(scene.camera, ss)
     _draw_base(cv, scene)
+    printed = None if scene.print_scale == (1.0, 1.0) else scene.print_matrix()
     for marker in scene.markers:
-        _draw_marker(cv, marker)
+        _draw_marker(cv, marker, printed)
+    _draw_inks(cv, scene)
     _draw_specks(cv, scene)
     _draw_shadows(cv, scene)
     depth = [
@@ -729,13 +749,14 @@ def scene_truth(scene: Scene, *, supersample: int | None = None) -> Truth:
         plane_to_image=None if cam.distorted else h_plane / h_plane[2, 2],
         plane_to_image_undistorted=h_plane / h_plane[2, 2],
     )
+    sxy = np.asarray(scene.print_scale, dtype=np.float64)
     markers = tuple(
         MarkerTruth(
             id=m.id,
             dictionary=m.dictionary,
             size_mm=m.size_mm,
-            corners_mm=m.corners_mm(),
-            corners_px=cam.project(m.corners_mm()),
+            corners_mm=m.corners_mm() * sxy,
+            corners_px=cam.project(m.corners_mm() * sxy),
             reference=(k == 0),
         )
         for k, m in enumerate(scene.markers)

@@ -388,6 +388,27 @@ class Speck:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class Ink:
+    """A flat mark on the paper that is not an object: printed text or ruler ink, or a finger.
+
+    ``ring_mm`` is a simple polygon in the plane frame. ``printed`` ink is part of the print, so
+    it is scaled by the scene's ``print_scale`` like the markers; a finger resting on the sheet
+    (``printed=False``) is not. Ink is drawn over the markers and never appears in the truth.
+    """
+
+    ring_mm: FloatArray
+    color_bgr: Color = (30, 30, 32)
+    printed: bool = True
+
+    def __post_init__(self) -> None:
+        ring = np.array(self.ring_mm, dtype=np.float64).reshape(-1, 2)
+        if len(ring) < 3:
+            raise ConfigError("an ink ring needs at least 3 vertices")
+        ring.setflags(write=False)
+        object.__setattr__(self, "ring_mm", ring)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class Scene:
     """Everything :func:`photoruler.synth.render` needs; the first marker is the reference."""
 
@@ -404,6 +425,13 @@ class Scene:
     supersample: int = 3
     seed: int = 0  # seeds the sensor noise
     category: str = "custom"
+    inks: tuple[Ink, ...] = ()
+    print_scale: tuple[float, float] = (1.0, 1.0)  # the print's (sx, sy), about the origin
+
+    def print_matrix(self) -> FloatArray:
+        """3x3 affine taking printed (nominal) plane mm to where the print really put them."""
+        sx, sy = self.print_scale
+        return np.diag([float(sx), float(sy), 1.0])
 
     def __post_init__(self) -> None:
         if not self.markers:
@@ -418,3 +446,6 @@ class Scene:
         object.__setattr__(self, "markers", tuple(self.markers))
         object.__setattr__(self, "objects", tuple(self.objects))
         object.__setattr__(self, "specks", tuple(self.specks))
+        object.__setattr__(self, "inks", tuple(self.inks))
+        if not all(0.5 < float(v) < 2.0 for v in self.print_scale):
+            raise ConfigError(f"print_scale must be in (0.5, 2), got {self.print_scale}")

@@ -1,0 +1,83 @@
+"""Speed benchmark: time per 12 MP photo for decoding alone, photoruler, and the thesis method.
+
+    python benchmarks/speed.py                  # 3 synthesized 12 MP JPEG photos, 5 runs each
+    python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
+
+Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
+photoruler's own loader (Pillow: JPEG decode, EXIF orientation, conversion to BGR);
+"photoruler" is decode + the whole measurement; "thesis" is decode + the thesis method. The
+table gives median seconds and each as a multiple of decoding.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
+import cv2  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from thesis_method import thesis_measure_objects  # noqa: E402
+
+from photoruler.config import MeasureOptions  # noqa: E402
+from photoruler.io import load_image  # noqa: E402
+from photoruler.pipeline import measure_image  # noqa: E402
+from photoruler.synth import random_scene, render  # noqa: E402
+
+
+def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
+    best = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        best.append(time.perf_counter() - t0)
+    return statistics.median(best)
+
+
+def main() -> None:
+    """Command-line entry."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--photos", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--size", default="4000x3000")
+    args = ap.parse_args()
+    w, h = (int(v) for v in args.size.split("x"))
+    cv2.setNumThreads(1)
+    tmp = Path(tempfile.mkdtemp(prefix="photoruler-speed-"))
+    rows = []
+    for i in range(args.photos):
+        scene = random_scene(500 + i, "tilt_mid", image_size_px=(w, h))
+        img, _ = render(scene, supersample=1)
+        path = tmp / f"photo{i}.jpg"
+        cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 92])
+        mk = scene.markers[0]
+        opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+        decode = _time(lambda p=path: load_image(p), args.runs)
+        ours = _time(lambda p=path, o=opts: measure_image(load_image(p), o), args.runs)
+        thesis = _time(lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s), args.runs)
+        rows.append((decode, ours, thesis))
+        print(f"photo {i}: decode {decode:.3f} s, photoruler {ours:.3f} s, thesis {thesis:.3f} s", flush=True)
+    d = statistics.median(r[0] for r in rows)
+    o = statistics.median(r[1] for r in rows)
+    t = statistics.median(r[2] for r in rows)
+    print()
+    print(f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs")
+    print()
+    print("| step | seconds | x decode |")
+    print("|---|---|---|")
+    print(f"| decode only (photoruler.io.load_image) | {d:.3f} | 1.00 |")
+    print(f"| photoruler: decode + measure | {o:.3f} | {o / d:.2f} |")
+    print(f"| thesis method: decode + measure | {t:.3f} | {t / d:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

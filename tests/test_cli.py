@@ -1,0 +1,222 @@
+"""The command line as a user sees it: outputs, one-line errors and exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import demo, rendered
+
+from photoruler.cli import cli
+
+SCHEMA = Path(__file__).resolve().parent.parent / "src" / "photoruler" / "report" / "schema.json"
+
+
+def run(args, **kw):
+    return CliRunner().invoke(cli, args, catch_exceptions=False, **kw)
+
+
+def one_error_line(result) -> str:
+    lines = [ln for ln in result.stderr.splitlines() if ln.startswith("Error:")]
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.output + result.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def photo(tmp_path_factory) -> Path:
+    image, _, _ = demo()
+    p = tmp_path_factory.mktemp("cli") / "desk.png"
+    cv2.imwrite(str(p), np.array(image))
+    return p
+
+
+def test_measure_prints_a_table(photo):
+    r = run(["measure", str(photo), "--marker-size", "50"])
+    assert r.exit_code == 0, r.stderr
+    assert "length mm" in r.stdout and "width mm" in r.stdout
+    assert r.stdout.count("\n") > 6
+
+
+def test_json_validates_against_the_schema(photo):
+    jsonschema = pytest.importorskip("jsonschema")
+    r = run(["measure", str(photo), "--marker-size", "50", "--json"])
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    jsonschema.validate(doc, json.loads(SCHEMA.read_text()))
+    assert doc["image"] == str(photo)
+    assert len(doc["objects"]) == 5
+
+
+def test_units_and_inches(photo):
+    mm = json.loads(run(["measure", str(photo), "--marker-size", "50", "--json"]).stdout)
+    r = run(["measure", str(photo), "--marker-size", "50mm", "--units", "in"])
+    assert r.exit_code == 0 and "length in" in r.stdout
+    big = max(mm["objects"], key=lambda o: o["length_mm"])["length_mm"]
+    assert f"{big / 25.4:.3f}" in r.stdout
+    # the marker size given in inches gives the same lengths in mm
+    r2 = run(["measure", str(photo), "--marker-size", f"{50 / 25.4}in", "--json"])
+    big2 = max(json.loads(r2.stdout)["objects"], key=lambda o: o["length_mm"])["length_mm"]
+    assert big2 == pytest.approx(big, abs=0.01)
+
+
+def test_csv_and_annotated_image_are_written(photo, tmp_path):
+    csv_path, ann = tmp_path / "out.csv", tmp_path / "out.jpg"
+    r = run(["measure", str(photo), "--marker-size", "50", "--csv", str(csv_path), "--annotate", str(ann)])
+    assert r.exit_code == 0, r.stderr
+    rows = csv_path.read_text().strip().splitlines()
+    assert rows[0].startswith("file,object_id,length_mm,width_mm")
+    assert len(rows) == 6
+    img = cv2.imread(str(ann))
+    assert img is not None and img.shape[:2] == (1200, 1600)
+
+
+def test_existing_outputs_are_not_overwritten(photo, tmp_path):
+    out = tmp_path / "keep.csv"
+    out.write_text("mine")
+    r = run(["measure", str(photo), "--marker-size", "50", "--csv", str(out)])
+    assert r.exit_code == 2
+    assert "exists" in one_error_line(r) and out.read_text() == "mine"
+    r = run(["measure", str(photo), "--marker-size", "50", "--csv", str(out), "--force"])
+    assert r.exit_code == 0 and out.read_text() != "mine"
+
+
+def test_missing_and_broken_files_exit_4(tmp_path):
+    r = run(["measure", str(tmp_path / "nope.jpg"), "--marker-size", "50"])
+    assert r.exit_code == 4 and "file not found" in one_error_line(r)
+    bad = tmp_path / "notes.jpg"
+    bad.write_text("not a picture")
+    r = run(["measure", str(bad), "--marker-size", "50"])
+    assert r.exit_code == 4 and "not an image" in one_error_line(r)
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    r = run(["measure", str(empty), "--marker-size", "50"])
+    assert r.exit_code == 4 and "empty" in one_error_line(r)
+
+
+def test_too_many_pixels_exit_4(photo):
+    r = run(["measure", str(photo), "--marker-size", "50", "--max-pixels", "1000000"])
+    assert r.exit_code == 4 and "over the limit" in one_error_line(r)
+
+
+def test_no_marker_and_wrong_dictionary_exit_3(photo, tmp_path):
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((600, 800, 3), 235, np.uint8))
+    r = run(["measure", str(blank), "--marker-size", "50"])
+    assert r.exit_code == 3 and "no DICT_5X5_50 marker in blank.png" in one_error_line(r)
+    r = run(["measure", str(photo), "--marker-size", "50", "--dict", "DICT_4X4_50"])
+    line = one_error_line(r)
+    assert r.exit_code == 3
+    assert line == "Error: no DICT_4X4_50 marker in desk.png — found 1 DICT_5X5_50; try --dict DICT_5X5_50"
+
+
+def test_marker_id_not_present_exit_3(photo):
+    r = run(["measure", str(photo), "--marker-size", "50", "--marker-id", "3"])
+    assert r.exit_code == 3 and "no marker with id 3" in one_error_line(r)
+
+
+def test_usage_errors_exit_2_in_one_line(photo):
+    for args in (
+        ["measure", str(photo), "--marker-size", "-5"],
+        ["measure", str(photo), "--marker-size", "fifty"],
+        ["measure", str(photo), "--marker-size", "50", "--dict", "DICT_9X9_1"],
+        ["measure", str(photo), "--marker-size", "50", "--no-such-option"],
+        ["measure", str(photo), "--marker-size", "50", "--object-height", "-3"],
+        ["measure", str(photo), "--marker-size", "50", "--units", "furlong"],
+    ):
+        r = run(args)
+        assert r.exit_code == 2, (args, r.stderr)
+        one_error_line(r)
+
+
+def test_without_marker_size_a_single_marker_asks_for_it(photo):
+    r = run(["measure", str(photo)])
+    assert r.exit_code == 2 and "--marker-size" in one_error_line(r)
+
+
+def test_nothing_on_the_sheet_exits_5_but_still_reports_the_marker(tmp_path):
+    import dataclasses
+
+    from photoruler.synth import random_scene, render
+
+    scene = dataclasses.replace(random_scene(4, "flat", image_size_px=(960, 720)), objects=(), specks=())
+    img, _ = render(scene)
+    p = tmp_path / "empty-sheet.png"
+    cv2.imwrite(str(p), img)
+    r = run(["measure", str(p), "--marker-size", str(scene.markers[0].size_mm), "--json"])
+    assert r.exit_code == 5
+    assert "no object found" in one_error_line(r)
+    assert json.loads(r.stdout)["markers"][0]["reference"] is True
+
+
+def test_other_markers_are_measured_with_marker_id(tmp_path):
+    import dataclasses
+
+    from photoruler.synth import SceneMarker, random_scene, render
+
+    base = dataclasses.replace(random_scene(2, "flat", image_size_px=(1280, 960)), objects=())
+    ref = base.markers[0]
+    s = ref.size_mm
+    for tl in ((0.0, 1.6 * s), (1.6 * s, 0.0), (0.0, -1.6 * s), (-1.6 * s, 0.0)):
+        extra = SceneMarker(dictionary=ref.dictionary, id=ref.id + 1, size_mm=s, tl_mm=tl, rotation_deg=15.0)
+        scene = dataclasses.replace(base, markers=(ref, extra))
+        img, truth = render(scene)
+        from photoruler.markers import detect_markers
+
+        if len(detect_markers(img, dictionary=ref.dictionary)) == 2:
+            break
+    else:
+        pytest.fail("no placement of a second marker was detected")
+    p = tmp_path / "two.png"
+    cv2.imwrite(str(p), img)
+    r = run(["measure", str(p), "--marker-size", str(ref.size_mm), "--marker-id", str(ref.id), "--json"])
+    assert r.exit_code in (0, 5), r.stderr
+    doc = json.loads(r.stdout)
+    other = next(m for m in doc["markers"] if m["id"] == extra.id)
+    assert other["reference"] is False
+    true_mm = np.asarray(truth.markers[1].corners_mm)
+    assert np.allclose(other["corners_mm"], true_mm, atol=0.05 + 0.002 * ref.size_mm)
+
+
+def test_demo_runs_and_refuses_a_foreign_folder(tmp_path):
+    out = tmp_path / "demo-out"
+    r = run(["demo", "--out", str(out)])
+    assert r.exit_code == 0, r.stderr
+    for name in ("demo.png", "measurement.json", "measurements.csv", "annotated.jpg", "truth.json"):
+        assert (out / name).exists(), name
+    assert "error" in r.stdout and "NOT FOUND" not in r.stdout
+    again = run(["demo", "--out", str(out)])  # its own folder: rewritten
+    assert again.exit_code == 0
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "thesis.docx").write_text("precious")
+    r = run(["demo", "--out", str(foreign)])
+    assert r.exit_code == 2 and "not a photoruler demo folder" in one_error_line(r)
+    assert (foreign / "thesis.docx").read_text() == "precious"
+
+
+def test_every_command_has_help():
+    for cmd in cli.commands:
+        r = run([cmd, "--help"])
+        assert r.exit_code == 0 and "Usage:" in r.stdout, cmd
+
+
+def test_exif_rotated_photo_reports_points_in_the_rotated_frame(tmp_path):
+    from PIL import Image
+
+    img, truth, _ = rendered(1, "flat", (960, 720))
+    stored = np.ascontiguousarray(np.rot90(np.array(img), k=1))  # stored sideways
+    exif = Image.Exif()
+    exif[274] = 6  # the viewer turns it 90° clockwise, back to the original
+    p = tmp_path / "sideways.jpg"
+    Image.fromarray(stored[:, :, ::-1]).save(p, quality=95, exif=exif.tobytes())
+    r = run(["measure", str(p), "--marker-size", str(truth.markers[0].size_mm), "--json"])
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["image_size_px"] == [960, 720]
+    got = np.array(doc["markers"][0]["corners_px"])
+    assert np.allclose(got, truth.markers[0].corners_px, atol=0.6)
