@@ -315,7 +315,7 @@ def _fit_board(
     inlier_markers = {m.id for k, m in enumerate(on_board) if bool(flags[k].any())}
     scale_xy = None
     if len(inlier_markers) >= 2 or max(m.side_px for m in on_board) >= PRINT_SCALE_MIN_MARKER_PX:
-        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "mat", 0.02)
+        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "mat", 0.005)
         warnings.extend(scale_warn)
     return Plane(
         image_to_plane=to_plane,
@@ -376,7 +376,7 @@ PRINT_SCALE_REFUSE = 0.03
 PRINT_SCALE_MIN_MARKER_PX = 100.0
 # phone cameras: diagonal field of view between these (for a focal length the view cannot give)
 _FOV_RANGE_DEG = (50.0, 90.0)
-_RATIO_F_TOLERANCE = 0.003
+_RATIO_F_TOLERANCE = 0.006  # spread of the ratio over the focal range; half of it is the error
 _KNOWN_F = ("profile", "exif", "exif-35mm")  # focal lengths a stretched print does not bias
 
 
@@ -392,7 +392,7 @@ def print_scale_from_homography(
     *,
     focal_px: float | None = None,
     image_diagonal_px: float | None = None,
-    min_axis_tilt: float = 0.02,
+    min_axis_tilt: float = 0.005,
 ) -> float | None:
     """The print's x/y scale ratio ``sx / sy`` implied by a plane_to_image homography.
 
@@ -402,9 +402,11 @@ def print_scale_from_homography(
     ``sx / sy``. When that focal length is not observable (straight-on views, or a tilt about
     one of the print's axes) the ratio is computed over every plausible phone focal length
     (50-90 degrees diagonal field of view of ``image_diagonal_px``) and returned only if those
-    agree within 0.3 % (as they do near straight-on views). A known ``focal_px`` (a camera
+    agree within 0.6 % (as they do near straight-on views). A known ``focal_px`` (a camera
     profile or EXIF; not one estimated from the homography's ``|r1| = |r2|``, which a stretch
-    biases) is used as it is.
+    biases) is used as it is. ``min_axis_tilt`` is the least perspective (tan of the tilt)
+    about each print axis at which ``c1 . c2 = 0`` is trusted: 0.005 suits a mat's 40 corners,
+    a single marker's 4 noisy corners need about 0.15.
 
     Returns:
         ``sx / sy``, or None when the view cannot tell.
@@ -423,23 +425,24 @@ def print_scale_from_homography(
     )
     f_lo = diag / 2 / np.tan(np.radians(_FOV_RANGE_DEG[1] / 2))
     f_hi = diag / 2 / np.tan(np.radians(_FOV_RANGE_DEG[0] / 2))
-    r_lo, r_hi = _ratio_at(a, f_lo), _ratio_at(a, f_hi)
-    if abs(r_lo / r_hi - 1.0) < _RATIO_F_TOLERANCE:
-        return 0.5 * (r_lo + r_hi)  # (near) straight-on: the focal length does not matter
     # c1 . c2 = 0  ->  (a1x a2x + a1y a2y) / f^2 + a1z a2z = 0, pinned only when the plane is
-    # visibly tilted about both of its axes
+    # visibly tilted about both of its axes; a wrong f inside the accepted range moves the ratio
+    # at most by the ratio's spread over that range
     f_mid = float(np.sqrt(f_lo * f_hi))
     tilt_x = abs(a[2, 0]) * f_mid / max(float(np.hypot(a[0, 0], a[1, 0])), 1e-300)
     tilt_y = abs(a[2, 1]) * f_mid / max(float(np.hypot(a[0, 1], a[1, 1])), 1e-300)
-    if min(tilt_x, tilt_y) < min_axis_tilt:
-        return None
-    f2 = -float(a[0, 0] * a[0, 1] + a[1, 0] * a[1, 1]) / float(a[2, 0] * a[2, 1])
-    if not f2 > 0:
-        return None
-    f = float(np.sqrt(f2))
-    if not 0.7 * f_lo <= f <= 1.4 * f_hi:
-        return None
-    return _ratio_at(a, f)
+    f_orth = None
+    den = float(a[2, 0] * a[2, 1])
+    if den != 0.0:
+        f2 = -float(a[0, 0] * a[0, 1] + a[1, 0] * a[1, 1]) / den
+        if f2 > 0 and 0.7 * f_lo <= np.sqrt(f2) <= 1.4 * f_hi:
+            f_orth = float(np.sqrt(f2))
+    r_lo, r_hi = _ratio_at(a, 0.7 * f_lo), _ratio_at(a, 1.4 * f_hi)
+    if abs(r_lo / r_hi - 1.0) < _RATIO_F_TOLERANCE:  # (near) straight-on: f hardly matters
+        return _ratio_at(a, f_orth if f_orth is not None else f_mid)
+    if f_orth is not None and min(tilt_x, tilt_y) >= min_axis_tilt:
+        return _ratio_at(a, f_orth)
+    return None
 
 
 def _print_scale_check(

@@ -433,7 +433,8 @@ def _edge_offsets(
     if len(o) >= 7:
         ext = np.concatenate([o[-2:], o, o[:2]])
         o = sum(kern[i] * ext[i : i + len(o)] for i in range(5))
-    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok)
+    inner = 2.5 * scale + 2.0
+    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok, inner)
     again = ok & ~np.isfinite(offset)
     if again.any():  # a blurred edge: a wider window
         o2, w2 = _edge_pass(
@@ -450,11 +451,15 @@ def _edge_pass(
     half_window_px: float,
     contrast: np.ndarray,
     ok: np.ndarray,
+    inner_px: float = 1e9,
 ) -> tuple[np.ndarray, np.ndarray]:
     n, k = o.shape
     m = max(2, round(half_window_px / ds))
     r = np.full_like(o, -1e30)
     r[:, m : k - m] = o[:, 2 * m :] - o[:, : k - 2 * m]
+    # the outline lies within a few working pixels inside the coarse contour (s = 0): edges
+    # deeper inside are the object's own texture or print, however strong
+    r[:, s < -inner_px] = -1e30
     rmax = r.max(axis=1)
     ok = ok & (rmax >= 0.3 * contrast)
     need = np.maximum(0.6 * rmax, 0.25 * contrast)
