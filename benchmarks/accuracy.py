@@ -81,6 +81,29 @@ def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
     return pairs, len(reported) - len(used)
 
 
+THICK_FLAGS: dict[str, list[int]] = {}
+
+
+def _count_thick(truth, m) -> None:  # type: ignore[no-untyped-def]
+    """Tally the 'likely_thick' flag: on thick objects (>= 10 mm) and on the flat ones."""
+    objs = [t for t in truth.objects if not t.touches_border]
+    pairs, _ = _match(
+        objs, [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects], "visible"
+    )
+    for t, r in pairs:
+        key = (
+            "thick objects (>= 10 mm)"
+            if t.height_mm >= 10
+            else "flat objects (< 2 mm)"
+            if t.height_mm < 2
+            else None
+        )
+        if key:
+            c = THICK_FLAGS.setdefault(key, [0, 0])
+            c[0] += int("likely_thick" in r[3].flags)
+            c[1] += 1
+
+
 def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # type: ignore[no-untyped-def]
     tally.images += 1
     tally.seconds.append(seconds)
@@ -126,6 +149,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                     )
                     for o in m.objects
                 ]
+                _count_thick(truth, m)
             except photoruler.PhotorulerError:
                 rep = []
                 pr.failed_images += 1
@@ -155,9 +179,16 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 )
                 t0 = time.perf_counter()
                 try:
-                    m2 = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam)
+                    m2 = photoruler.measure(
+                        img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
+                    )
                     rep_c = [
-                        (o.length_mm, o.width_mm, o.center_px, (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None)
+                        (
+                            o.length_mm,
+                            o.width_mm,
+                            o.center_px,
+                            (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
+                        )
                         for o in m2.objects
                     ]
                 except photoruler.PhotorulerError:
@@ -206,6 +237,10 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
         for r in rows:
             print(r, flush=True)
         lines.extend(rows)
+    if THICK_FLAGS:
+        lines += ["", "| 'likely_thick' warning without --object-height | flagged |", "|---|---|"]
+        for key, (hit, n) in THICK_FLAGS.items():
+            lines.append(f"| {key} | {hit} of {n} ({100.0 * hit / max(n, 1):.0f} %) |")
     return lines
 
 

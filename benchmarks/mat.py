@@ -16,7 +16,8 @@ free area, 0-3 of its markers covered (left out of the print or under a finger),
   are reported as objects: counted as false positives);
 * ``thesis``: benchmarks/thesis_method.py with the loose marker.
 
-Errors are |measured - truth| / truth of the length and of the width, in %; a truth object is
+Errors are |measured - truth| / truth of the length and of the width, in % (the signed mean
+over both shows a bias, e.g. outlines grown by the segmentation); a truth object is
 found when a reported centre lies within 30 % of its width (at least 10 px) of the truth's.
 The "far" rows keep only the objects whose centre is more than 3 marker sizes (150 mm) from
 the loose marker's centre.
@@ -36,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import photoruler
 from photoruler.synth import mat_scene, render
+from photoruler.synth.geometry import min_area_rect
 from thesis_method import thesis_measure_objects
 
 BUCKETS = ((0.0, 15.0), (15.0, 35.0), (35.0, 55.0))
@@ -58,6 +60,7 @@ class Tally:
     failed: int = 0
     err_l: list[float] = field(default_factory=list)
     err_w: list[float] = field(default_factory=list)
+    signed: list[float] = field(default_factory=list)  # (measured - truth) / truth, both sides
 
     def row(self, name: str, method: str) -> str:
         el = np.array(self.err_l) * 100
@@ -68,9 +71,10 @@ class Tally:
 
         recall = 100.0 * self.found / max(self.truth, 1)
         fp = f"{self.false_pos / max(self.images, 1):.1f}" if self.images else "—"
+        bias = f"{100 * np.mean(self.signed):+.3f}" if self.signed else "—"
         return (
             f"| {name} | {method} | {self.found}/{self.truth} ({recall:.0f} %) | {fp} | "
-            f"{stat(el)} | {stat(ew)} | {self.failed} |"
+            f"{stat(el)} | {stat(ew)} | {bias} | {self.failed} |"
         )
 
 
@@ -118,14 +122,13 @@ def _score(tally: Tally, far: Tally, truth, reported: list[Report], loose_c) -> 
     }
     far.truth += sum(is_far.values())
     for t, r in pairs:
-        el = abs(r[0] - t.length_mm) / t.length_mm
-        ew = abs(r[1] - t.width_mm) / t.width_mm
-        tally.err_l.append(el)
-        tally.err_w.append(ew)
-        if is_far[t.id]:
-            far.found += 1
-            far.err_l.append(el)
-            far.err_w.append(ew)
+        sl = (r[0] - t.length_mm) / t.length_mm
+        sw = (r[1] - t.width_mm) / t.width_mm
+        for tl in (tally, far) if is_far[t.id] else (tally,):
+            tl.err_l.append(abs(sl))
+            tl.err_w.append(abs(sw))
+            tl.signed += [sl, sw]
+        far.found += is_far[t.id]
 
 
 def _photoruler(img: np.ndarray, **kw) -> tuple[list[Report], photoruler.Measurement | None]:  # type: ignore[no-untyped-def]
@@ -136,16 +139,29 @@ def _photoruler(img: np.ndarray, **kw) -> tuple[list[Report], photoruler.Measure
     return [(o.length_mm, o.width_mm, o.center_px) for o in m.objects], m
 
 
+def _through(m: photoruler.Measurement, truth) -> list[Report]:  # type: ignore[no-untyped-def]
+    """The truth's exact image outlines measured through the fitted plane (no segmentation)."""
+    out: list[Report] = []
+    for t in truth.objects:
+        _, length, width, _, _ = min_area_rect(m.plane.to_plane(t.contour_px))
+        out.append((length, width, t.center_px))
+    return out
+
+
 def run(n_images: int, size: tuple[int, int] | None) -> list[str]:
     """Run the benchmark; returns the markdown lines (two tables)."""
     tallies = {(b, m): Tally() for b in range(len(BUCKETS)) for m in METHODS}
     far = {m: Tally() for m in METHODS}
+    plane_only = {(b, m): Tally() for b in range(len(BUCKETS)) for m in METHODS[:2]}
+    plane_far = {m: Tally() for m in METHODS[:2]}
     stats = [PlaneStats() for _ in BUCKETS]
     t_start = time.perf_counter()
     for b, tilt in enumerate(BUCKETS):
         for k in range(n_images):
             seed = 5000 + 100 * b + k
-            scene = mat_scene(seed, paper=PAPERS[k % len(PAPERS)], tilt_range=tilt, image_size_px=size)
+            scene = mat_scene(
+                seed, paper=PAPERS[k % len(PAPERS)], tilt_range=tilt, image_size_px=size
+            )
             img, truth = render(scene)
             loose = next(mk for mk in truth.markers if mk.dictionary == "DICT_5X5_50")
             loose_c = loose.corners_mm.mean(axis=0)
@@ -164,7 +180,17 @@ def run(n_images: int, size: tuple[int, int] | None) -> list[str]:
                 else:
                     st.scale_off.append(abs(m.plane.scale_xy[0] - 1.0))
                 st.warned += any("scales differ" in w for w in m.warnings)
+            if m is not None:
+                _score(plane_only[b, "mat"], plane_far["mat"], truth, _through(m, truth), loose_c)
             rep, m1 = _photoruler(img, marker_size_mm=LOOSE_MM, dictionary="DICT_5X5_50")
+            if m1 is not None:
+                _score(
+                    plane_only[b, "marker 50 mm"],
+                    plane_far["marker 50 mm"],
+                    truth,
+                    _through(m1, truth),
+                    loose_c,
+                )
             tallies[b, "marker 50 mm"].failed += m1 is None
             _score(tallies[b, "marker 50 mm"], far["marker 50 mm"], truth, rep, loose_c)
             try:
@@ -176,14 +202,29 @@ def run(n_images: int, size: tuple[int, int] | None) -> list[str]:
             _score(tallies[b, "thesis"], far["thesis"], truth, rep, loose_c)
     lines = [
         "| tilt ° | reference | objects found | false pos / image | mean abs err length % | "
-        "p95 length % | mean abs err width % | p95 width % | failed images |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "p95 length % | mean abs err width % | p95 width % | mean signed err % | failed images |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for b, (lo, hi) in enumerate(BUCKETS):
         for meth in METHODS:
             lines.append(tallies[b, meth].row(f"{lo:g}–{hi:g}", meth))
     for meth in METHODS:
-        lines.append(far[meth].row(f"far (> {FAR_SIZES:g} × {LOOSE_MM:g} mm from the marker)", meth))
+        lines.append(
+            far[meth].row(f"far (> {FAR_SIZES:g} × {LOOSE_MM:g} mm from the marker)", meth)
+        )
+    lines += [
+        "",
+        "Plane alone: each object's exact outline in the image (from the truth) mapped through "
+        "the fitted plane, so segmentation plays no part:",
+        "",
+        lines[0],
+        lines[1],
+    ]
+    for b, (lo, hi) in enumerate(BUCKETS):
+        for meth in METHODS[:2]:
+            lines.append(plane_only[b, meth].row(f"{lo:g}–{hi:g}", meth))
+    for meth in METHODS[:2]:
+        lines.append(plane_far[meth].row(f"far (> {FAR_SIZES:g} × {LOOSE_MM:g} mm)", meth))
     lines += [
         "",
         "| tilt ° | mat corners used / printed (median) | median reprojection px | "
@@ -200,9 +241,7 @@ def run(n_images: int, size: tuple[int, int] | None) -> list[str]:
             f"{st.warned} |"
         )
     lines.append("")
-    lines.append(
-        f"{n_images} scenes per bucket, {time.perf_counter() - t_start:.0f} s in all."
-    )
+    lines.append(f"{n_images} scenes per bucket, {time.perf_counter() - t_start:.0f} s in all.")
     return lines
 
 

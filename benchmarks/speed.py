@@ -26,12 +26,11 @@ import cv2  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from thesis_method import thesis_measure_objects  # noqa: E402
-
 from photoruler.config import MeasureOptions  # noqa: E402
 from photoruler.io import load_image  # noqa: E402
 from photoruler.pipeline import measure_image  # noqa: E402
 from photoruler.synth import random_scene, render  # noqa: E402
+from thesis_method import thesis_measure_objects  # noqa: E402
 
 
 def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
@@ -63,14 +62,21 @@ def main() -> None:
         opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
         decode = _time(lambda p=path: load_image(p), args.runs)
         ours = _time(lambda p=path, o=opts: measure_image(load_image(p), o), args.runs)
-        thesis = _time(lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s), args.runs)
+        thesis = _time(
+            lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s), args.runs
+        )
         rows.append((decode, ours, thesis))
-        print(f"photo {i}: decode {decode:.3f} s, photoruler {ours:.3f} s, thesis {thesis:.3f} s", flush=True)
+        print(
+            f"photo {i}: decode {decode:.3f} s, photoruler {ours:.3f} s, thesis {thesis:.3f} s",
+            flush=True,
+        )
     d = statistics.median(r[0] for r in rows)
     o = statistics.median(r[1] for r in rows)
     t = statistics.median(r[2] for r in rows)
     print()
-    print(f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs")
+    print(
+        f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs"
+    )
     print()
     print("| step | seconds | x decode |")
     print("|---|---|---|")

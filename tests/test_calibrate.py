@@ -36,7 +36,9 @@ def synth_views(n: int, seed: int = 0) -> list[np.ndarray]:
     k = np.array([[FX, 0, (W - 1) / 2], [0, FX, (H - 1) / 2], [0, 0, 1]])
     dist = np.array([K1, K2, 0, 0, 0])
     # for every output (distorted) pixel, where it looks in the ideal image
-    grid = np.stack(np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32)), axis=-1)
+    grid = np.stack(
+        np.meshgrid(np.arange(W, dtype=np.float32), np.arange(H, dtype=np.float32)), axis=-1
+    )
     ideal = cv2.undistortPoints(grid.reshape(-1, 1, 2), k, dist, P=k).reshape(H, W, 2)
     views = []
     for _ in range(n):
@@ -50,7 +52,9 @@ def synth_views(n: int, seed: int = 0) -> list[np.ndarray]:
         ss = 2
         up = np.diag([ss, ss, 1.0]) @ np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1]])
         up[0, 2] = up[1, 2] = (ss - 1) / 2
-        big = cv2.warpPerspective(art, up @ hom, (W * ss, H * ss), flags=cv2.INTER_LINEAR, borderValue=255)
+        big = cv2.warpPerspective(
+            art, up @ hom, (W * ss, H * ss), flags=cv2.INTER_LINEAR, borderValue=255
+        )
         img = cv2.resize(big, (W, H), interpolation=cv2.INTER_AREA)
         img = cv2.remap(img, ideal[..., 0], ideal[..., 1], cv2.INTER_LINEAR, borderValue=255)
         img = cv2.GaussianBlur(img, (0, 0), 0.6)
@@ -64,7 +68,9 @@ def views():
 
 
 def test_calibration_recovers_focal_length_and_distortion(views):
-    res = calibrate_charuco(views, squares=SQUARES, square_mm=SQUARE_MM, marker_mm=MARKER_MM, dictionary="DICT_5X5_50")
+    res = calibrate_charuco(
+        views, squares=SQUARES, square_mm=SQUARE_MM, marker_mm=MARKER_MM, dictionary="DICT_5X5_50"
+    )
     cam = res.camera
     assert res.rms_px < 0.5
     assert cam.focal_px == pytest.approx(FX, rel=0.01)
@@ -76,19 +82,29 @@ def test_calibration_recovers_focal_length_and_distortion(views):
 def test_too_few_views_are_refused(views):
     blank = np.full((H, W), 255, np.uint8)
     with pytest.raises(CalibrationError, match="only 2 of 5 photo"):
-        calibrate_charuco(views[:2] + [blank] * 3, squares=SQUARES, square_mm=SQUARE_MM, marker_mm=MARKER_MM)
+        calibrate_charuco(
+            views[:2] + [blank] * 3, squares=SQUARES, square_mm=SQUARE_MM, marker_mm=MARKER_MM
+        )
 
 
 def test_profile_round_trip_and_size_checks(tmp_path, monkeypatch):
     monkeypatch.setenv("PHOTORULER_CONFIG_DIR", str(tmp_path))
-    cam = CameraModel(focal_px=1000.0, principal_px=(639.5, 479.5), focal_source="profile", distortion=(-0.2, 0.03, 0, 0, 0), image_size_px=(1280, 960))
+    cam = CameraModel(
+        focal_px=1000.0,
+        principal_px=(639.5, 479.5),
+        focal_source="profile",
+        distortion=(-0.2, 0.03, 0, 0, 0),
+        image_size_px=(1280, 960),
+    )
     save_profile(cam, "pixel7")
     back = load_camera(name="pixel7")
     assert back.focal_px == 1000.0 and back.distortion == cam.distortion and back.name == "pixel7"
     with pytest.raises(Exception, match="exists"):
         save_profile(cam, "pixel7")
     half = fit_to_image(back, (640, 480))
-    assert half.focal_px == pytest.approx(500.0) and half.principal_px == pytest.approx((319.5, 239.5))
+    assert half.focal_px == pytest.approx(500.0) and half.principal_px == pytest.approx(
+        (319.5, 239.5)
+    )
     with pytest.raises(CalibrationError, match="calibrated at 1280x960"):
         fit_to_image(back, (960, 1280))
     with pytest.raises(Exception, match="no camera profile 'nexus'"):
@@ -105,7 +121,9 @@ def test_calibrate_command_saves_a_profile(views, tmp_path, monkeypatch):
         cv2.imwrite(str(p), v)
         paths.append(str(p))
     out = tmp_path / "cam.json"
-    r = CliRunner().invoke(cli, ["calibrate", *paths, "--name", "synthcam", "-o", str(out)], catch_exceptions=False)
+    r = CliRunner().invoke(
+        cli, ["calibrate", *paths, "--name", "synthcam", "-o", str(out)], catch_exceptions=False
+    )
     assert r.exit_code == 0, r.stderr
     assert "RMS reprojection error" in r.stdout
     assert json.loads(out.read_text())["focal_px"] == pytest.approx(FX, rel=0.02)
@@ -133,7 +151,12 @@ def test_measuring_with_the_lens_profile_removes_distortion_error():
     def err(m):
         out = []
         for t in truth.objects:
-            o = min(m.objects, key=lambda o: np.hypot(o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]))
+            o = min(
+                m.objects,
+                key=lambda o: np.hypot(
+                    o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]
+                ),
+            )
             out.append(abs(o.length_mm - t.length_mm) / t.length_mm)
         return float(np.mean(out))
 

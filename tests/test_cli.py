@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import demo, rendered
 
+from conftest import demo, rendered
 from photoruler.cli import cli
 
 SCHEMA = Path(__file__).resolve().parent.parent / "src" / "photoruler" / "report" / "schema.json"
@@ -66,7 +66,18 @@ def test_units_and_inches(photo):
 
 def test_csv_and_annotated_image_are_written(photo, tmp_path):
     csv_path, ann = tmp_path / "out.csv", tmp_path / "out.jpg"
-    r = run(["measure", str(photo), "--marker-size", "50", "--csv", str(csv_path), "--annotate", str(ann)])
+    r = run(
+        [
+            "measure",
+            str(photo),
+            "--marker-size",
+            "50",
+            "--csv",
+            str(csv_path),
+            "--annotate",
+            str(ann),
+        ]
+    )
     assert r.exit_code == 0, r.stderr
     rows = csv_path.read_text().strip().splitlines()
     assert rows[0].startswith("file,object_id,length_mm,width_mm")
@@ -111,7 +122,10 @@ def test_no_marker_and_wrong_dictionary_exit_3(photo, tmp_path):
     r = run(["measure", str(photo), "--marker-size", "50", "--dict", "DICT_4X4_50"])
     line = one_error_line(r)
     assert r.exit_code == 3
-    assert line == "Error: no DICT_4X4_50 marker in desk.png — found 1 DICT_5X5_50; try --dict DICT_5X5_50"
+    assert (
+        line
+        == "Error: no DICT_4X4_50 marker in desk.png — found 1 DICT_5X5_50; try --dict DICT_5X5_50"
+    )
 
 
 def test_marker_id_not_present_exit_3(photo):
@@ -143,7 +157,9 @@ def test_nothing_on_the_sheet_exits_5_but_still_reports_the_marker(tmp_path):
 
     from photoruler.synth import random_scene, render
 
-    scene = dataclasses.replace(random_scene(4, "flat", image_size_px=(960, 720)), objects=(), specks=())
+    scene = dataclasses.replace(
+        random_scene(4, "flat", image_size_px=(960, 720)), objects=(), specks=()
+    )
     img, _ = render(scene)
     p = tmp_path / "empty-sheet.png"
     cv2.imwrite(str(p), img)
@@ -162,7 +178,9 @@ def test_other_markers_are_measured_with_marker_id(tmp_path):
     ref = base.markers[0]
     s = ref.size_mm
     for tl in ((0.0, 1.6 * s), (1.6 * s, 0.0), (0.0, -1.6 * s), (-1.6 * s, 0.0)):
-        extra = SceneMarker(dictionary=ref.dictionary, id=ref.id + 1, size_mm=s, tl_mm=tl, rotation_deg=15.0)
+        extra = SceneMarker(
+            dictionary=ref.dictionary, id=ref.id + 1, size_mm=s, tl_mm=tl, rotation_deg=15.0
+        )
         scene = dataclasses.replace(base, markers=(ref, extra))
         img, truth = render(scene)
         from photoruler.markers import detect_markers
@@ -173,7 +191,9 @@ def test_other_markers_are_measured_with_marker_id(tmp_path):
         pytest.fail("no placement of a second marker was detected")
     p = tmp_path / "two.png"
     cv2.imwrite(str(p), img)
-    r = run(["measure", str(p), "--marker-size", str(ref.size_mm), "--marker-id", str(ref.id), "--json"])
+    r = run(
+        ["measure", str(p), "--marker-size", str(ref.size_mm), "--marker-id", str(ref.id), "--json"]
+    )
     assert r.exit_code in (0, 5), r.stderr
     doc = json.loads(r.stdout)
     other = next(m for m in doc["markers"] if m["id"] == extra.id)

@@ -8,18 +8,32 @@ marker's black square from sub-pixel edge samples (the 50 % crossing of intensit
 profiles taken across the side) and intersects adjacent lines. It uses every pixel
 along the sides instead of a small window around each corner, which is why it stays
 accurate on markers only 20-80 px wide, where OpenCV's corner methods lose 1-5 % of
-the side. OpenCV's own methods ("apriltag", "subpix", "contour", "none") stay
-selectable for comparison (see benchmarks/corners.py).
+the side. The profiles reach 0.6 module (at least 4 px, at most 0.9 module) inside and
+outside the side and cover all but 3 % of it at each end. Markers under 16 px wide,
+where the profiles of a side overlap the neighbouring cells, go on to ``"model"``.
+
+Corner refinement ``"model"`` starts from the edge fit and fits a rendered model of the
+whole marker (its known cells and a strip of quiet zone, mapped through the corners'
+homography, Gaussian blur, dark and light levels with a linear gradient) to the pixels by
+least squares. On synthetic markers of 10-30 px it is the most accurate method (about
+0.015 px); on real prints of 20-90 px it is not better than the edge fit (the print and
+the camera do not follow the model exactly), so ``"edges"`` uses it for tiny markers only.
+
+OpenCV's own methods ("apriltag", "subpix", "contour", "none") stay selectable for
+comparison (see benchmarks/corners.py and benchmarks/real_photos.py).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.special import ndtr
 
 from .layouts import canonical_dictionary_name, dictionary_by_name
 from .types import FloatArray, MarkerDetection
@@ -30,10 +44,19 @@ _REFINE = {
     "contour": cv2.aruco.CORNER_REFINE_CONTOUR,
     "none": cv2.aruco.CORNER_REFINE_NONE,
     "edges": cv2.aruco.CORNER_REFINE_NONE,
+    "model": cv2.aruco.CORNER_REFINE_NONE,
 }
 
 _REACH_IN = 0.6  # profile reach inside the black border, in modules (chosen on the real photos)
 _REACH_OUT = 0.6  # and outside, into the quiet zone
+_REACH_MIN_PX = 4.0  # but at least this far, so blurred small markers still reach their plateaus
+_REACH_OUT_MIN_PX = 4.0  # (likewise outside)
+_REACH_IN_MAX = 0.9  # (never beyond this many modules inside, nor
+_REACH_OUT_MAX = 0.8  # outside: the border and the quiet zone are one module wide)
+_TRIM = 0.03  # fraction of each side left out at both ends (the rounded corners)
+_MODEL_BELOW_PX = 16.0  # "edges" hands markers narrower than this to the model fit
+_MODEL_MAX_SPAN_PX = 48.0  # the model fit uses every pixel of markers up to this wide
+_MODEL_RING = 0.6  # the model fit covers the marker and this many modules of quiet zone
 DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this large
 
 SURVEY_DICTIONARIES = (
@@ -98,8 +121,10 @@ def detect_markers(
         image: (H, W, 3) BGR or (H, W) gray uint8 image.
         dictionary: an OpenCV dictionary name (``"DICT_5X5_50"``) or a YAML file path.
         inverted: also find white-on-black markers.
-        refinement: ``"edges"`` (line fit of the sides), ``"apriltag"``, ``"subpix"``,
-            ``"contour"`` or ``"none"``.
+        refinement: ``"edges"`` (line fit of the sides; model fit below 16 px),
+            ``"model"`` (model fit of the whole marker), ``"apriltag"``, ``"subpix"``,
+            ``"contour"`` or ``"none"``. A detection's ``refinement`` says which was used
+            (``"none"`` where ours could not fit).
         ids: keep only these ids.
 
     Returns:
@@ -107,8 +132,9 @@ def detect_markers(
     """
     gray = to_gray(image)
     small, f = _scaled(gray)
-    opencv_method = refinement if refinement != "edges" else "none"
-    if f > 1.0 and refinement != "edges":
+    ours = refinement in ("edges", "model")
+    opencv_method = "none" if ours else refinement
+    if f > 1.0 and not ours:
         # OpenCV's refiners need the full-resolution image to do their job.
         small, f = gray, 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
@@ -123,16 +149,14 @@ def detect_markers(
     for c, i in zip(corners, found_ids.ravel(), strict=True):
         if ids is not None and int(i) not in ids:
             continue
-        pts = c.reshape(4, 2).astype(np.float64)
+        pts: FloatArray = c.reshape(4, 2).astype(np.float64)
         if f != 1.0:
             pts = (pts + 0.5) * f - 0.5
         method = refinement
-        if refinement == "edges":
-            refined = _refine_in_roi(gray, pts, bits=_marker_bits(dictionary))
-            if refined is None:
-                method = "none"
-            else:
-                pts = refined  # type: ignore[assignment]
+        if ours:
+            refined, method = _refine_ours(gray, pts, dictionary, int(i), refinement)
+            if refined is not None:
+                pts = refined
         out.append(MarkerDetection(id=int(i), dictionary=name, corners_px=pts, refinement=method))
     out.sort(key=lambda m: m.id)
     return out
@@ -150,10 +174,25 @@ def _roi(gray: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
     return gray[y0:y1, x0:x1].astype(np.float32), np.array([x0, y0], dtype=float)
 
 
-def _refine_in_roi(gray: np.ndarray, pts: FloatArray, *, bits: int) -> FloatArray | None:
+def _refine_ours(
+    gray: np.ndarray, pts: FloatArray, dictionary: str, marker_id: int, refinement: str
+) -> tuple[FloatArray | None, str]:
+    """Edge-line fit, then (for "model", or small markers) the model fit; and what was used."""
     roi, off = _roi(gray, pts)
-    refined = refine_corners_by_edges(roi, pts - off, bits=bits)
-    return None if refined is None else refined + off
+    local = pts - off
+    edges = refine_corners_by_edges(roi, local, bits=_marker_bits(dictionary))
+    start = local if edges is None else edges
+    side = float(np.mean(np.linalg.norm(np.roll(local, -1, axis=0) - local, axis=1)))
+    if refinement == "model" or side < _MODEL_BELOW_PX:
+        cells = _marker_cells(dictionary, marker_id)
+        model = None if cells is None else refine_corners_by_model(roi, start, cells)
+        if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
+            2.0, 0.15 * side
+        ):
+            return model + off, refinement
+    if edges is None:
+        return None, "none"
+    return edges + off, "edges"
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
@@ -282,6 +321,13 @@ def _intersect(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -
     return np.asarray(c1 + ts[0] * d1)
 
 
+def _reaches(module: float) -> tuple[float, float]:
+    """Profile reach inside and outside the side, in px, for a module of ``module`` px."""
+    reach = max(_REACH_IN * module, min(_REACH_MIN_PX, _REACH_IN_MAX * module))
+    reach_out = max(_REACH_OUT * module, min(_REACH_OUT_MIN_PX, _REACH_OUT_MAX * module))
+    return float(np.clip(reach, 1.5, 20.0)), float(np.clip(reach_out, 1.5, 30.0))
+
+
 def refine_corners_by_edges(
     gray_f: np.ndarray, corners_px: FloatArray, *, bits: int = 5, iterations: int = 2
 ) -> FloatArray | None:
@@ -302,15 +348,21 @@ def refine_corners_by_edges(
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
         module = float(np.min(sides)) / (bits + 2)
-        reach = float(np.clip(_REACH_IN * module, 1.5, 20.0))
-        reach_out = float(np.clip(_REACH_OUT * module, 1.5, 30.0))
+        reach, reach_out = _reaches(module)
         lines = []
         for k in range(4):
             p0, p1 = corners[k], corners[(k + 1) % 4]
             u = (p1 - p0) / np.linalg.norm(p1 - p0)
             inward = sign * np.array([-u[1], u[0]])
             pts = edge_points(
-                gray_f, p0, p1, inward, reach_px=reach, reach_out_px=reach_out, step_px=0.5
+                gray_f,
+                p0,
+                p1,
+                inward,
+                reach_px=reach,
+                reach_out_px=reach_out,
+                step_px=0.5,
+                trim=_TRIM,
             )
             fit = fit_line(pts) if len(pts) >= 4 else None
             if fit is None:
@@ -365,3 +417,182 @@ def edge_residual_px(
     if not res:
         return 0.5, 0
     return float(np.sqrt(np.mean(np.square(res)))), n
+
+
+@lru_cache(maxsize=1024)
+def _marker_cells_cached(dictionary: str, marker_id: int) -> np.ndarray | None:
+    try:
+        d = dictionary_by_name(dictionary)
+        n = int(d.markerSize) + 2
+        k = 8
+        img = cv2.aruco.generateImageMarker(d, int(marker_id), n * k, borderBits=1)
+    except Exception:
+        return None
+    cells = (img[k // 2 :: k, k // 2 :: k] > 127).astype(np.float64)
+    cells.setflags(write=False)
+    return cells
+
+
+def _marker_cells(dictionary: str, marker_id: int) -> np.ndarray | None:
+    """(n, n) cells of the printed marker with its black border, 1 = white, row-major."""
+    return _marker_cells_cached(dictionary, marker_id)
+
+
+def _homography4(src: FloatArray, dst: FloatArray) -> FloatArray:
+    """The homography taking 4 points ``src`` to ``dst``."""
+    a = np.zeros((8, 8))
+    x, y = src[:, 0], src[:, 1]
+    u, v = dst[:, 0], dst[:, 1]
+    a[0::2, 0], a[0::2, 1], a[0::2, 2] = x, y, 1.0
+    a[1::2, 3], a[1::2, 4], a[1::2, 5] = x, y, 1.0
+    a[0::2, 6], a[0::2, 7] = -u * x, -u * y
+    a[1::2, 6], a[1::2, 7] = -v * x, -v * y
+    b = np.empty(8)
+    b[0::2], b[1::2] = u, v
+    return np.append(np.linalg.solve(a, b), 1.0).reshape(3, 3)
+
+
+def _apply_h(h: FloatArray, p: FloatArray) -> FloatArray:
+    q = p @ h[:, :2].T + h[:, 2]
+    return np.asarray(q[:, :2] / q[:, 2:3])
+
+
+def refine_corners_by_model(
+    gray_f: np.ndarray,
+    corners_px: FloatArray,
+    cells: np.ndarray,
+    *,
+    ring: float = _MODEL_RING,
+    sigma_px: float = 0.8,
+    band: float | None = None,
+    gradient: bool = True,
+) -> FloatArray | None:
+    """Refine a marker's corners by fitting a rendered model of the whole marker.
+
+    The model is the marker's known cells (``cells``, 1 = white, with its black border)
+    plus a white quiet zone ``ring`` modules wide, mapped into the image through the
+    homography of the 4 corners, blurred by a Gaussian (``sigma_px`` to start; the blur is
+    taken as isotropic in the image and converted to the marker's frame pixel by pixel) and
+    scaled between a dark and a light level, each with a linear gradient across the marker
+    (``gradient=False``: constant levels). The 8 corner coordinates, the blur and the 6
+    level parameters are fitted by Levenberg-Marquardt (analytic Jacobian) to the pixels of
+    the marker and its quiet zone, leaving out the zone's corner squares, which on boards
+    belong to neighbours. ``band``: fit only the pixels within this many modules of the
+    outer edge (the border and the zone). An inverted marker fits with its levels swapped.
+    Markers wider than about 48 px are fitted on a regular subset of their pixels.
+
+    Args:
+        gray_f: gray image (any float or uint8 array).
+        corners_px: (4, 2) starting corners, a fraction of a module off at most.
+        cells: (n, n) cells of the marker as printed, e.g. from the dictionary.
+
+    Returns the refined (4, 2) corners or None (too few pixels, no contrast, no fit).
+    """
+    corners = np.asarray(corners_px, dtype=np.float64)
+    n = int(cells.shape[0])
+    canon = np.array([[0.0, 0.0], [n, 0.0], [n, n], [0.0, n]])
+    vals = np.ones((n + 2, n + 2))
+    vals[1:-1, 1:-1] = cells
+    bounds = np.concatenate([[-ring - 4.0], np.arange(n + 1, dtype=float), [n + ring + 4.0]])
+    try:
+        to_canon = np.linalg.inv(_homography4(canon, corners))
+    except np.linalg.LinAlgError:
+        return None
+    h, w = gray_f.shape[:2]
+    span = float(np.ptp(corners, axis=0).max())
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0) - 0.25 * span).astype(int), 0)
+    x1 = min(int(np.ceil(corners[:, 0].max() + 0.25 * span)), w - 1)
+    y1 = min(int(np.ceil(corners[:, 1].max() + 0.25 * span)), h - 1)
+    step = max(1, round(span / _MODEL_MAX_SPAN_PX))  # big markers: a regular subset of pixels
+    ys, xs = np.mgrid[y0 : y1 + 1 : step, x0 : x1 + 1 : step]
+    pix = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64)
+    q = _apply_h(to_canon, pix)
+    keep = ((q >= -ring) & (q <= n + ring)).all(axis=1) & ~((q < 0) | (q > n)).all(axis=1)
+    if band is not None:  # only the border band (and the quiet zone)
+        keep &= ~((q > band) & (q < n - band)).all(axis=1)
+    pix = pix[keep]
+    if len(pix) < 8 * n:
+        return None
+    obs = np.asarray(gray_f, dtype=np.float64)[pix[:, 1].astype(int), pix[:, 0].astype(int)]
+    dx, dy = pix + [1.0, 0.0], pix + [0.0, 1.0]
+    centre = corners.mean(axis=0)
+    gx, gy = (pix[:, 0] - centre[0]) / span, (pix[:, 1] - centre[1]) / span
+    eps = 1e-3
+
+    def to_canon_of(c: FloatArray) -> FloatArray:
+        return np.linalg.inv(_homography4(canon, c.reshape(4, 2)))
+
+    def model(params: FloatArray, jac: bool) -> tuple[FloatArray, FloatArray | None]:
+        """Model intensities at ``pix`` and (optionally) their Jacobian."""
+        hh = to_canon_of(params[:8])
+        qq = _apply_h(hh, pix)
+        qx = _apply_h(hh, dx) - qq
+        qy = _apply_h(hh, dy) - qq
+        sig = abs(float(params[8])) + 0.05
+        ju = np.hypot(qx[:, 0], qy[:, 0]) + 1e-9  # canonical units per px, along u and v
+        jv = np.hypot(qx[:, 1], qy[:, 1]) + 1e-9
+        zu = (qq[:, 0:1] - bounds[None, :]) / (sig * ju[:, None])
+        zv = (qq[:, 1:2] - bounds[None, :]) / (sig * jv[:, None])
+        cu, cv = ndtr(zu), ndtr(zv)
+        a = cu[:, :-1] - cu[:, 1:]  # weight of each cell column
+        b = cv[:, :-1] - cv[:, 1:]  # and row
+        bv = b @ vals
+        m = (bv * a).sum(axis=1)
+        lo = params[9] + params[10] * gx + params[11] * gy  # levels with a linear gradient
+        hi = params[12] + params[13] * gx + params[14] * gy
+        out = lo + (hi - lo) * m
+        if not jac:
+            return out, None
+        pu = np.exp(-0.5 * zu**2) * (1 / np.sqrt(2 * np.pi))
+        pv = np.exp(-0.5 * zv**2) * (1 / np.sqrt(2 * np.pi))
+        va = vals @ a.T  # (rows, P)
+        dm_du = (bv * (pu[:, :-1] - pu[:, 1:])).sum(axis=1) / (sig * ju)
+        dm_dv = ((pv[:, :-1] - pv[:, 1:]) * va.T).sum(axis=1) / (sig * jv)
+        da_ds = (-pu[:, :-1] * zu[:, :-1] + pu[:, 1:] * zu[:, 1:]) / sig
+        db_ds = (-pv[:, :-1] * zv[:, :-1] + pv[:, 1:] * zv[:, 1:]) / sig
+        dm_ds = (bv * da_ds).sum(axis=1) + (db_ds * va.T).sum(axis=1)
+        j = np.empty((len(pix), 15))
+        for k in range(8):
+            pk = params[:8].copy()
+            pk[k] += eps
+            dq = (_apply_h(to_canon_of(pk), pix) - qq) / eps
+            j[:, k] = (hi - lo) * (dm_du * dq[:, 0] + dm_dv * dq[:, 1])
+        j[:, 8] = (hi - lo) * dm_ds * np.sign(params[8])
+        j[:, 9], j[:, 10], j[:, 11] = 1.0 - m, (1.0 - m) * gx, (1.0 - m) * gy
+        j[:, 12], j[:, 13], j[:, 14] = m, m * gx, m * gy
+        return out, j
+
+    p0 = np.concatenate([corners.ravel(), [sigma_px, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
+    try:
+        m0, _ = model(p0, jac=False)
+    except np.linalg.LinAlgError:
+        return None
+    design = np.stack([np.ones_like(m0), m0], axis=1)
+    lo0, gain = np.linalg.lstsq(design, obs, rcond=None)[0]
+    p0[9], p0[12] = lo0, lo0 + gain  # m0 is in [0, 1]: the levels of cells 0 and 1
+    if not np.isfinite(p0[9:]).all() or abs(gain) < 10.0:
+        return None
+    free = np.ones(15, dtype=bool)
+    if not gradient:
+        free[[10, 11, 13, 14]] = False
+
+    def full(x: FloatArray) -> FloatArray:
+        params = p0.copy()
+        params[free] = x
+        return params
+
+    def fun(x: FloatArray) -> FloatArray:
+        return model(full(x), jac=False)[0] - obs
+
+    def jac(x: FloatArray) -> FloatArray:
+        j = model(full(x), jac=True)[1]
+        assert j is not None
+        return j[:, free]
+
+    try:
+        fit = least_squares(fun, p0[free], jac=jac, method="lm", x_scale="jac", max_nfev=50)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if fit.status <= 0 or not np.all(np.isfinite(fit.x)):
+        return None
+    return np.asarray(fit.x[:8].reshape(4, 2))

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,7 @@ from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .markers import detect_markers, display_name, edge_residual_px, survey
 from .plane import fit_plane
 from .segment import segment_objects
+from .thickness import estimate_thickness
 from .types import CameraModel, LoadedImage, Measurement, ObjectMeasurement, Plane
 from .uncertainty import object_uncertainty
 
@@ -110,7 +112,7 @@ def measure_image(
     )
     objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
     objects, warnings = _judge(
-        objects, plane, detections_px=[d.side_px for d in detections], opts=opts
+        objects, plane, detections_px=[d.side_px for d in detections], opts=opts, pixels=pixels
     )
     return Measurement(
         image=image.source,
@@ -128,9 +130,15 @@ def _judge(
     *,
     detections_px: list[float],
     opts: MeasureOptions,
+    pixels: np.ndarray | None = None,
 ) -> tuple[list[ObjectMeasurement], list[str]]:
     """Attach uncertainties and flags, and collect the photo's warnings."""
     warnings = list(plane.warnings)
+    gray = None
+    if pixels is not None and plane.pose is not None:
+        import cv2
+
+        gray = cv2.cvtColor(pixels, cv2.COLOR_BGR2GRAY).astype(np.float32)
     ref_sides = [
         float(np.mean(np.linalg.norm(np.roll(m.corners_px, -1, 0) - m.corners_px, axis=1)))
         for m in plane.markers
@@ -159,11 +167,22 @@ def _judge(
                 "marker's reach: errors grow with distance; use a bigger marker, several, or a mat"
             )
         given = heights.get(o.id) if isinstance(heights, Mapping) else heights
+        est = None
         if plane.pose is not None and not given:
             g = parallax_growth(o.contour_mm, plane.pose.center_mm, PARALLAX_REFERENCE_HEIGHT_MM)
             worst_parallax = max(worst_parallax, g)
+            if gray is not None:
+                est = estimate_thickness(gray, plane, o).height_mm
+            if est is not None:
+                flags.append("likely_thick")
+                grow = parallax_growth(o.contour_mm, plane.pose.center_mm, est)
+                warnings.append(
+                    f"object {o.id} looks about {est:.0f} mm thick (its side walls show): its "
+                    f"outline may read up to {100 * grow:.0f} % large; measure the footprint with "
+                    f"--object-height {o.id}:{est:.0f} (or its true height)"
+                )
         sigma = object_uncertainty(o, plane)
-        out.append(with_uncertainty(o, sigma, tuple(flags)))
+        out.append(replace(with_uncertainty(o, sigma, tuple(flags)), estimated_height_mm=est))
     if plane.pose is not None and worst_parallax > PARALLAX_WARN_FRACTION:
         src = plane.camera.focal_source if plane.camera else "assumed"
         warnings.append(

@@ -315,7 +315,9 @@ def _fit_board(
     inlier_markers = {m.id for k, m in enumerate(on_board) if bool(flags[k].any())}
     scale_xy = None
     if len(inlier_markers) >= 2 or max(m.side_px for m in on_board) >= PRINT_SCALE_MIN_MARKER_PX:
-        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "mat", 0.005)
+        # many corners pin the focal length even at a slight tilt; a few noisy ones do not
+        axis_tilt = 0.005 if len(inlier_markers) >= 4 else 0.15
+        scale_xy, scale_warn = _print_scale_check(g, image_size_px, cam, "mat", axis_tilt)
         warnings.extend(scale_warn)
     return Plane(
         image_to_plane=to_plane,

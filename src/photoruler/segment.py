@@ -145,8 +145,12 @@ def segment_objects(
     full_h, full_w = image.shape[:2]
     f = max(full_w, full_h) / float(working_size_px)
     if f > 1.0:
+        small = image
+        k = int(f)
+        if k >= 2:  # an integer factor first: OpenCV's fast path for area averaging
+            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
         small = cv2.resize(
-            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
+            small, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
         )
         f = full_w / small.shape[1]
     else:
@@ -164,7 +168,9 @@ def segment_objects(
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
     # close small gaps in the edge chains (an object's outline must not leak into the paper
     # where its contrast dips for a few pixels), then give the lines some width
-    closed = cv2.morphologyEx(edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP)))
+    closed = cv2.morphologyEx(
+        edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP))
+    )
     band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
         (band == 0).astype(np.uint8), connectivity=4
@@ -222,8 +228,9 @@ def segment_objects(
     min_region = max(12, int(0.00002 * h * w))
     model = _model_image(coef, w, h)
     diff = logimg - model
-    resid = diff.reshape(-1, logimg.shape[2])
-    lab_flat = labels.ravel()
+    # region means from every other pixel in each direction (a quarter of the work)
+    lab_flat = labels[::2, ::2].ravel()
+    resid = diff[::2, ::2].reshape(-1, logimg.shape[2])
     counts = np.bincount(lab_flat, minlength=n_lab).astype(np.float64)
     counts[counts == 0] = 1
     means = np.stack(

@@ -340,6 +340,7 @@ class ObjectMeasurement:
     height_mm: float | None = None  # the height given for the footprint correction, if any
     sigma_mm: Uncertainty | None = None
     flags: tuple[str, ...] = ()  # e.g. "touches_border", "outside_markers", "likely_thick"
+    estimated_height_mm: float | None = None  # from visible side walls, when they show
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))

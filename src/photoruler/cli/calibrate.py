@@ -13,13 +13,45 @@ from ..errors import ConfigError
 
 @click.command()
 @click.argument("photos", nargs=-1, required=True)
-@click.option("--board", type=click.Choice(["charuco"]), default="charuco", show_default=True, help="Calibration target.")
-@click.option("--squares", default="7x5", show_default=True, metavar="COLSxROWS", help="Chessboard squares of the board.")
-@click.option("--square-size", default="30", show_default=True, metavar="LENGTH", help="Square side (mm, or 3cm, 1.2in).")
-@click.option("--marker-size", default="22", show_default=True, metavar="LENGTH", help="Marker side.")
-@click.option("--dict", "dictionary", default="DICT_5X5_50", show_default=True, help="Dictionary of the board's markers.")
-@click.option("--name", default=None, help="Save the result as a named profile (use it with measure --camera NAME).")
-@click.option("-o", "--output", default=None, metavar="FILE", help="Also write the profile to this JSON file.")
+@click.option(
+    "--board",
+    type=click.Choice(["charuco"]),
+    default="charuco",
+    show_default=True,
+    help="Calibration target.",
+)
+@click.option(
+    "--squares",
+    default="7x5",
+    show_default=True,
+    metavar="COLSxROWS",
+    help="Chessboard squares of the board.",
+)
+@click.option(
+    "--square-size",
+    default="30",
+    show_default=True,
+    metavar="LENGTH",
+    help="Square side (mm, or 3cm, 1.2in).",
+)
+@click.option(
+    "--marker-size", default="22", show_default=True, metavar="LENGTH", help="Marker side."
+)
+@click.option(
+    "--dict",
+    "dictionary",
+    default="DICT_5X5_50",
+    show_default=True,
+    help="Dictionary of the board's markers.",
+)
+@click.option(
+    "--name",
+    default=None,
+    help="Save the result as a named profile (use it with measure --camera NAME).",
+)
+@click.option(
+    "-o", "--output", default=None, metavar="FILE", help="Also write the profile to this JSON file."
+)
 @click.option("--force", is_flag=True, help="Replace an existing profile or file.")
 def calibrate(
     photos: tuple[str, ...],

@@ -47,6 +47,9 @@ def object_dict(o: ObjectMeasurement) -> dict[str, Any]:
         "equivalent_diameter_mm": _r(o.equivalent_diameter_mm),
         "touches_border": o.touches_border,
         "height_mm": o.height_mm,
+        "estimated_height_mm": None
+        if o.estimated_height_mm is None
+        else _r(o.estimated_height_mm, 1),
         "flags": list(o.flags),
     }
     if o.sigma_mm is not None:
