@@ -224,13 +224,26 @@ def run_row(row: str, folder: Path, work: Path) -> dict[str, Any]:
     """Run one row in a fresh interpreter and return its numbers."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", row, "--folder", str(folder)]
     cmd += ["--work", str(work)]
-    load0 = os.getloadavg()[0]
+    load0, cpu0 = os.getloadavg()[0], _cpu_ticks()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         return {"error": (proc.stderr or proc.stdout).strip().splitlines()[-1:]}
     res = dict(json.loads(proc.stdout.strip().splitlines()[-1]))
     res["load_avg"] = (load0, os.getloadavg()[0])  # other work on the machine, 1-min average
+    cpu1 = _cpu_ticks()
+    if cpu0 and cpu1:  # share of the machine's CPU time stolen by the hypervisor
+        total = sum(cpu1) - sum(cpu0)
+        res["steal_pct"] = 100.0 * (cpu1[7] - cpu0[7]) / total if total and len(cpu1) > 7 else 0.0
     return res
+
+
+def _cpu_ticks() -> list[int]:
+    """The machine's aggregate CPU counters (Linux /proc/stat), or [] elsewhere."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return []
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -324,13 +337,13 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
         "",
         "| run | images/s | vs --jobs 1 | peak RSS per worker (MB) "
         "| RSS growth, first to last quarter (MB) | failed | CPU s per image "
-        "| load avg before/after | all runs (images/s) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| load avg before/after | CPU stolen | all runs (images/s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     base = results.get("jobs1", {}).get("images_per_s")
     for row, r in results.items():
         if "images_per_s" not in r:
-            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | | | | |")
+            lines.append(f"| {NAMES[row]} | n/a ({_brief(r)}) | | | | | | | | |")
             continue
         peaks = [w["peak_mb"] for w in r["workers"].values()]
         growth = [_growth_mb(w["trace_mb"]) for w in r["workers"].values()]
@@ -339,7 +352,7 @@ def table(results: dict[str, Any], a: argparse.Namespace) -> str:
             f"| {NAMES[row]} | {r['images_per_s']:.3f} | {rel} | "
             f"{max(peaks, default=0):.0f} | {max(growth, default=0):+.0f} | "
             f"{r.get('failed', 0)} | {r.get('cpu_s_per_image', 0):.3f} | "
-            f"{r['load_avg'][0]:.1f} / {r['load_avg'][1]:.1f} | "
+            f"{r['load_avg'][0]:.1f} / {r['load_avg'][1]:.1f} | {r.get('steal_pct', 0):.0f} % | "
             f"{', '.join(f'{v:.3f}' for v in r['all_images_per_s'] if v)} |"
         )
     checks = []

@@ -189,7 +189,7 @@ def _refine_ours(
         if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
             2.0, 0.15 * side
         ):
-            return model + off, refinement
+            return model + off, "model"
     if edges is None:
         return None, "none"
     return edges + off, "edges"

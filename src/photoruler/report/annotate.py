@@ -27,13 +27,22 @@ def _fmt(v_mm: float, units: str) -> str:
 def label_text(
     o_length: float, o_width: float, sigma: tuple[float, float] | None, units: str
 ) -> str:
-    """``"177.2 ± 0.4 × 45.0 ± 0.3 mm"`` (or without ± when no uncertainty is known)."""
+    """``"177.2 ± 0.4 x 45.0 ± 0.3 mm"`` (or without ± when no uncertainty is known)."""
     if sigma is None:
         return f"{_fmt(o_length, units)} x {_fmt(o_width, units)} {units}"
     return (
-        f"{_fmt(o_length, units)}+-{_fmt(1.96 * sigma[0], units)} x "
-        f"{_fmt(o_width, units)}+-{_fmt(1.96 * sigma[1], units)} {units}"
+        f"{_fmt(o_length, units)} ± {_fmt(1.96 * sigma[0], units)} x "
+        f"{_fmt(o_width, units)} ± {_fmt(1.96 * sigma[1], units)} {units}"
     )
+
+
+def _font(px: int):  # type: ignore[no-untyped-def]
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=px)
+    except (TypeError, OSError):  # Pillow without FreeType
+        return None
 
 
 def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageArray:
@@ -70,6 +79,7 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
             thick,
             cv2.LINE_AA,
         )
+    labels = []
     for o in m.objects:
         colour = _COLOURS[o.id % len(_COLOURS)]
         cv2.polylines(out, [poly(o.contour_px)], True, colour, thick, cv2.LINE_AA, shift)
@@ -79,11 +89,27 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
             out, [poly(box_px)], True, (0, 0, 255), max(1, thick // 2), cv2.LINE_AA, shift
         )
         sig = (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None
-        text = f"#{o.id} " + label_text(o.length_mm, o.width_mm, sig, units)
-        (tw, th), base = cv2.getTextSize(text, font, font_scale, thick)
-        cx, cy = o.center_px
-        x = int(np.clip(cx - tw / 2, 2, max(2, w - tw - 2)))
-        y = int(np.clip(cy + th / 2, th + 2, h - base - 2))
-        cv2.rectangle(out, (x - 3, y - th - 3), (x + tw + 3, y + base + 1), (255, 255, 255), -1)
-        cv2.putText(out, text, (x, y), font, font_scale, (20, 20, 20), thick, cv2.LINE_AA)
-    return out
+        labels.append((o, f"#{o.id} " + label_text(o.length_mm, o.width_mm, sig, units)))
+    pil_font = _font(max(11, round(diag / 95)))
+    if pil_font is None:  # Hershey fonts have no ± or ×
+        for o, text in labels:
+            text = text.replace("±", "+-").replace("×", "x")
+            (tw, th), base = cv2.getTextSize(text, font, font_scale, thick)
+            x = int(np.clip(o.center_px[0] - tw / 2, 2, max(2, w - tw - 2)))
+            y = int(np.clip(o.center_px[1] + th / 2, th + 2, h - base - 2))
+            cv2.rectangle(out, (x - 3, y - th - 3), (x + tw + 3, y + base + 1), (255, 255, 255), -1)
+            cv2.putText(out, text, (x, y), font, font_scale, (20, 20, 20), thick, cv2.LINE_AA)
+        return out
+    from PIL import Image, ImageDraw
+
+    pil = Image.fromarray(np.ascontiguousarray(out[:, :, ::-1]))
+    draw = ImageDraw.Draw(pil)
+    pad = max(2, round(diag / 900))
+    for o, text in labels:
+        x0, y0, x1, y1 = draw.textbbox((0, 0), text, font=pil_font)
+        tw, th = x1 - x0, y1 - y0
+        x = float(np.clip(o.center_px[0] - tw / 2, 2, max(2, w - tw - 2)))
+        y = float(np.clip(o.center_px[1] - th / 2, 2, max(2, h - th - 2)))
+        draw.rectangle((x - pad, y - pad, x + tw + pad, y + th + pad), fill=(255, 255, 255))
+        draw.text((x - x0, y - y0), text, font=pil_font, fill=(20, 20, 20))
+    return np.ascontiguousarray(np.asarray(pil)[:, :, ::-1])
