@@ -8,8 +8,8 @@ marker's black square from sub-pixel edge samples (the 50 % crossing of intensit
 profiles taken across the side) and intersects adjacent lines. It uses every pixel
 along the sides instead of a small window around each corner, which is why it stays
 accurate on markers only 20-80 px wide, where OpenCV's corner methods lose 1-5 % of
-the side. The profiles reach 0.6 module (at least 4 px, at most 0.9 module) inside and
-outside the side and cover all but 3 % of it at each end. Markers under 16 px wide,
+the side. The profiles reach 0.6 module (at least 1.5 px) inside and outside the side
+and cover all but 3 % of it at each end. Markers under 16 px wide,
 where the profiles of a side overlap the neighbouring cells, go on to ``"model"``.
 
 Corner refinement ``"model"`` starts from the edge fit and fits a rendered model of the
@@ -49,11 +49,7 @@ _REFINE = {
 
 _REACH_IN = 0.6  # profile reach inside the black border, in modules (chosen on the real photos)
 _REACH_OUT = 0.6  # and outside, into the quiet zone
-_REACH_MIN_PX = 4.0  # but at least this far, so blurred small markers still reach their plateaus
-_REACH_OUT_MIN_PX = 4.0  # (likewise outside)
-_REACH_IN_MAX = 0.9  # (never beyond this many modules inside, nor
-_REACH_OUT_MAX = 0.8  # outside: the border and the quiet zone are one module wide)
-_TRIM = 0.03  # fraction of each side left out at both ends (the rounded corners)
+_TRIM = 0.03  # fraction of each side left out at both ends (chosen on real and synthetic photos)
 _MODEL_BELOW_PX = 16.0  # "edges" hands markers narrower than this to the model fit
 _MODEL_MAX_SPAN_PX = 48.0  # the model fit uses every pixel of markers up to this wide
 _MODEL_RING = 0.6  # the model fit covers the marker and this many modules of quiet zone
@@ -321,13 +317,6 @@ def _intersect(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -
     return np.asarray(c1 + ts[0] * d1)
 
 
-def _reaches(module: float) -> tuple[float, float]:
-    """Profile reach inside and outside the side, in px, for a module of ``module`` px."""
-    reach = max(_REACH_IN * module, min(_REACH_MIN_PX, _REACH_IN_MAX * module))
-    reach_out = max(_REACH_OUT * module, min(_REACH_OUT_MIN_PX, _REACH_OUT_MAX * module))
-    return float(np.clip(reach, 1.5, 20.0)), float(np.clip(reach_out, 1.5, 30.0))
-
-
 def refine_corners_by_edges(
     gray_f: np.ndarray, corners_px: FloatArray, *, bits: int = 5, iterations: int = 2
 ) -> FloatArray | None:
@@ -348,7 +337,8 @@ def refine_corners_by_edges(
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
         module = float(np.min(sides)) / (bits + 2)
-        reach, reach_out = _reaches(module)
+        reach = float(np.clip(_REACH_IN * module, 1.5, 20.0))
+        reach_out = float(np.clip(_REACH_OUT * module, 1.5, 30.0))
         lines = []
         for k in range(4):
             p0, p1 = corners[k], corners[(k + 1) % 4]

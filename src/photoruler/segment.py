@@ -264,7 +264,7 @@ def segment_objects(
     if cnts:
         hull = cv2.convexHull(np.concatenate(cnts))
         cv2.fillPoly(sheet, [hull], 1)
-        sheet = cv2.erode(
+        sheet = cv2.erode(  # type: ignore[assignment]
             sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1
         )
     else:

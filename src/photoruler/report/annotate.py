@@ -106,10 +106,10 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     draw = ImageDraw.Draw(pil)
     pad = max(2, round(diag / 900))
     for o, text in labels:
-        x0, y0, x1, y1 = draw.textbbox((0, 0), text, font=pil_font)
-        tw, th = x1 - x0, y1 - y0
-        x = float(np.clip(o.center_px[0] - tw / 2, 2, max(2, w - tw - 2)))
-        y = float(np.clip(o.center_px[1] - th / 2, 2, max(2, h - th - 2)))
-        draw.rectangle((x - pad, y - pad, x + tw + pad, y + th + pad), fill=(255, 255, 255))
-        draw.text((x - x0, y - y0), text, font=pil_font, fill=(20, 20, 20))
+        bx0, by0, bx1, by1 = draw.textbbox((0, 0), text, font=pil_font)
+        bw, bh = bx1 - bx0, by1 - by0
+        lx = float(np.clip(o.center_px[0] - bw / 2, 2, max(2, w - bw - 2)))
+        ly = float(np.clip(o.center_px[1] - bh / 2, 2, max(2, h - bh - 2)))
+        draw.rectangle((lx - pad, ly - pad, lx + bw + pad, ly + bh + pad), fill=(255, 255, 255))
+        draw.text((lx - bx0, ly - by0), text, font=pil_font, fill=(20, 20, 20))
     return np.ascontiguousarray(np.asarray(pil)[:, :, ::-1])
