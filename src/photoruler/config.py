@@ -90,7 +90,7 @@ class MeasureOptions:
     dictionary: str = DEFAULT_DICTIONARY
     marker_id: int | None = None  # only this marker defines the plane
     inverted: bool = False  # also look for white-on-black markers
-    corner_refinement: str = "edges"  # "edges", "apriltag", "subpix", "contour", "none"
+    corner_refinement: str = "edges"  # "edges", "model", "apriltag", "subpix", "contour", "none"
     max_pixels: int = DEFAULT_MAX_PIXELS
     min_object_area_mm2: float = DEFAULT_MIN_OBJECT_AREA_MM2
     working_size_px: int = DEFAULT_WORKING_SIZE_PX
@@ -107,10 +107,10 @@ class MeasureOptions:
             )
         if self.max_pixels < 1:
             raise ConfigError(f"max pixels must be positive, got {self.max_pixels}")
-        if self.corner_refinement not in ("edges", "apriltag", "subpix", "contour", "none"):
+        if self.corner_refinement not in ("edges", "model", "apriltag", "subpix", "contour", "none"):
             raise ConfigError(
                 f"unknown corner refinement {self.corner_refinement!r}: "
-                "use edges, apriltag, subpix, contour or none"
+                "use edges, model, apriltag, subpix, contour or none"
             )
         if self.min_object_area_mm2 < 0:
             raise ConfigError("minimum object area must not be negative")

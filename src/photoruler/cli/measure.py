@@ -26,7 +26,7 @@ from .batch import (
     write_single_outputs,
 )
 
-REFINEMENTS = ("edges", "apriltag", "subpix", "contour", "none")
+REFINEMENTS = ("edges", "model", "apriltag", "subpix", "contour", "none")
 
 
 def check_output(path: str | None, force: bool) -> None:
