@@ -107,7 +107,14 @@ class MeasureOptions:
             )
         if self.max_pixels < 1:
             raise ConfigError(f"max pixels must be positive, got {self.max_pixels}")
-        if self.corner_refinement not in ("edges", "model", "apriltag", "subpix", "contour", "none"):
+        if self.corner_refinement not in (
+            "edges",
+            "model",
+            "apriltag",
+            "subpix",
+            "contour",
+            "none",
+        ):
             raise ConfigError(
                 f"unknown corner refinement {self.corner_refinement!r}: "
                 "use edges, model, apriltag, subpix, contour or none"

@@ -99,7 +99,8 @@ def _scaled(gray: np.ndarray) -> tuple[np.ndarray, float]:
     f = max(w, h) / DETECT_LONG_SIDE_PX
     if f <= 1.0:
         return gray, 1.0
-    small = cv2.resize(gray, (round(w / f), round(h / f)), interpolation=cv2.INTER_AREA)
+    k = int(np.ceil(f))  # an integer factor: OpenCV's fast path for area averaging
+    small = cv2.resize(gray, (w // k, h // k), interpolation=cv2.INTER_AREA)
     return small, w / small.shape[1]
 
 
@@ -254,10 +255,11 @@ def edge_points(
     """
     reach_out = reach_px if reach_out_px is None else reach_out_px
     length = float(np.linalg.norm(p1 - p0))
-    n_along = max(4, int(length * (1 - 2 * trim) / step_px))
+    # at most 240 profiles of at most ~100 samples: a large marker gains nothing from more
+    n_along = min(240, max(4, int(length * (1 - 2 * trim) / step_px)))
     t = np.linspace(trim, 1 - trim, n_along)
     base = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
-    ds = 0.2
+    ds = max(0.2, (reach_px + reach_out) / 100.0)
     s = np.arange(-reach_out, reach_px + 1e-9, ds)
     grid = base[:, None, :] + s[None, :, None] * normal[None, None, :]
     prof = _sample(gray_f, grid)  # (n_along, n_s)

@@ -134,11 +134,7 @@ def _judge(
 ) -> tuple[list[ObjectMeasurement], list[str]]:
     """Attach uncertainties and flags, and collect the photo's warnings."""
     warnings = list(plane.warnings)
-    gray = None
-    if pixels is not None and plane.pose is not None:
-        import cv2
-
-        gray = cv2.cvtColor(pixels, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    gray = pixels if plane.pose is not None else None  # thickness samples it, BGR or gray
     ref_sides = [
         float(np.mean(np.linalg.norm(np.roll(m.corners_px, -1, 0) - m.corners_px, axis=1)))
         for m in plane.markers

@@ -85,11 +85,11 @@ def _fit_paper_model(
 ) -> tuple[np.ndarray, float]:
     """Smooth per-channel model of the paper's log colour (cubic in x, y), robust to shadows."""
     h, w = mask.shape
-    step = max(1, int(np.sqrt(h * w / 60000)))
+    step = max(1, int(np.sqrt(h * w / 24000)))
     ys, xs = np.nonzero(mask[::step, ::step])
     ys, xs = ys * step, xs * step
-    if len(xs) > 30000:
-        pick = rng.choice(len(xs), 30000, replace=False)
+    if len(xs) > 12000:
+        pick = rng.choice(len(xs), 12000, replace=False)
         xs, ys = xs[pick], ys[pick]
     a = _poly_terms(xs.astype(np.float64), ys.astype(np.float64), w, h)
     vals = logimg[ys, xs].astype(np.float64)  # (n, 3)
@@ -144,13 +144,13 @@ def segment_objects(
     """
     full_h, full_w = image.shape[:2]
     f = max(full_w, full_h) / float(working_size_px)
-    if f > 1.0:
-        small = image
-        k = int(f)
-        if k >= 2:  # an integer factor first: OpenCV's fast path for area averaging
-            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
+    if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
+        k = round(f)
+        small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
+        f = full_w / small.shape[1]
+    elif f > 1.0:
         small = cv2.resize(
-            small, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
+            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
         )
         f = full_w / small.shape[1]
     else:

@@ -46,7 +46,10 @@ def _sample_gray(gray: np.ndarray, pts_px: FloatArray) -> np.ndarray:
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    return np.asarray(v, dtype=np.float64).ravel()[: len(flat)].reshape(shape)
+    v = np.asarray(v, dtype=np.float64)
+    if v.ndim == 3:  # a colour image: its luminance (BGR)
+        v = v @ np.array([0.114, 0.587, 0.299])
+    return v.ravel()[: len(flat)].reshape(shape)
 
 
 def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -> Thickness:

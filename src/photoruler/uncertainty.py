@@ -16,7 +16,7 @@ from .geometry import min_area_rect, polygon_area
 from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty, apply_homography
 
 EDGE_SIGMA_FLOOR_PX = 0.15
-_SAMPLES = 48
+_SAMPLES = 32
 
 
 def _local_mm_per_px(plane: Plane, pts_px: FloatArray) -> float:
