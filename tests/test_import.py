@@ -12,7 +12,9 @@ PKG = Path(__file__).resolve().parent.parent / "src" / "photoruler"
 
 def test_import_is_light():
     code = "import sys, photoruler; print(sorted(m for m in ('cv2', 'click', 'rich', 'scipy', 'ezdxf', 'fpdf', 'dask') if m in sys.modules))"
-    out = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=True
+    )
     assert out.stdout.strip() == "[]", out.stdout
     assert out.stderr == ""
 
