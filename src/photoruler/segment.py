@@ -264,8 +264,11 @@ def segment_objects(
     if cnts:
         hull = cv2.convexHull(np.concatenate(cnts))
         cv2.fillPoly(sheet, [hull], 1)
-        sheet = cv2.erode(  # type: ignore[assignment]
-            sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1
+        sheet = np.asarray(
+            cv2.erode(
+                sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1
+            ),
+            dtype=np.uint8,
         )
     else:
         sheet[:] = 1
