@@ -81,6 +81,19 @@ def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
     return pairs, len(reported) - len(used)
 
 
+def _reported(m):  # type: ignore[no-untyped-def]
+    """(length, width, centre px, 1-sigma (length, width)) per reported object."""
+    return [
+        (
+            o.length_mm,
+            o.width_mm,
+            o.center_px,
+            (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
+        )
+        for o in m.objects
+    ]
+
+
 THICK_FLAGS: dict[str, list[int]] = {}
 
 
@@ -140,15 +153,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
             t0 = time.perf_counter()
             try:
                 m = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
-                rep = [
-                    (
-                        o.length_mm,
-                        o.width_mm,
-                        o.center_px,
-                        (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
-                    )
-                    for o in m.objects
-                ]
+                rep = _reported(m)
                 _count_thick(truth, m)
             except photoruler.PhotorulerError:
                 rep = []
@@ -182,15 +187,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                     m2 = photoruler.measure(
                         img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
                     )
-                    rep_c = [
-                        (
-                            o.length_mm,
-                            o.width_mm,
-                            o.center_px,
-                            (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
-                        )
-                        for o in m2.objects
-                    ]
+                    rep_c = _reported(m2)
                 except photoruler.PhotorulerError:
                     rep_c = []
                 _score(pr_h, truth, rep_c, time.perf_counter() - t0)
@@ -216,15 +213,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                         dictionary=mk.dictionary,
                         object_height_mm=heights,
                     )
-                    rep_h = [
-                        (
-                            o.length_mm,
-                            o.width_mm,
-                            o.center_px,
-                            (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
-                        )
-                        for o in m1.objects
-                    ]
+                    rep_h = _reported(m1)
                 except photoruler.PhotorulerError:
                     rep_h = []
                 _score(pr_h, truth, rep_h, time.perf_counter() - t0, kind="footprint")
