@@ -36,6 +36,9 @@ _LOG_OFFSET = 4.0
 OFFSET_SMOOTH_POINTS = 1.5  # sigma of the outline smoothing, in points (~1 working px apart)
 _PROFILE_INTERP = cv2.INTER_LINEAR
 _GAP = 5  # px: edge gaps this wide are closed before the regions are labelled
+_NEAR = 4  # points: a corner within this many points keeps its shape (no shrink correction)
+_FAR = 10  # points: straight stretches this far from any corner are smoothed harder
+_ROWAVG = True  # average neighbouring profiles before looking for the edge
 _PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
 
 
@@ -412,12 +415,12 @@ def refine_outline(
     arc = np.linalg.norm(np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0), axis=1) + 1e-9
     radius = arc / np.maximum(turn, 1e-9)
     # the smallest turning radius within +-4 points decides (a corner's flank counts too)
-    near = np.min(np.stack([np.roll(radius, k) for k in range(-4, 5)]), axis=0)
+    near = np.min(np.stack([np.roll(radius, k) for k in range(-_NEAR, _NEAR + 1)]), axis=0)
     gain = np.clip((near - 6.0 * scale) / (6.0 * scale), 0.0, 1.0)
     # along straight sides and gentle curves, smooth harder (and correct its shrink)
     strong = _smooth_closed(raw, 3.0 * OFFSET_SMOOTH_POINTS)
     strong = strong + (strong - _smooth_closed(strong, 3.0 * OFFSET_SMOOTH_POINTS))
-    far = np.min(np.stack([np.roll(radius, k) for k in range(-10, 11)]), axis=0)
+    far = np.min(np.stack([np.roll(radius, k) for k in range(-_FAR, _FAR + 1)]), axis=0)
     gain2 = np.clip((far - 12.0 * scale) / (12.0 * scale), 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
@@ -440,7 +443,7 @@ def _edge_offsets(
     # neighbouring profiles are nearly parallel: averaging them along the outline halves the
     # noise before any edge is looked for
     kern = np.array([1.0, 2.0, 3.0, 2.0, 1.0]) / 9.0
-    if len(o) >= 7:
+    if len(o) >= 7 and _ROWAVG:
         ext = np.concatenate([o[-2:], o, o[:2]])
         o = sum(kern[i] * ext[i : i + len(o)] for i in range(5))
     inner = 2.5 * scale + 2.0
