@@ -80,6 +80,8 @@ def to_dict(m: Measurement) -> dict[str, Any]:
     }
     if p.board:
         plane["board"] = p.board
+    if p.scale_xy is not None:
+        plane["scale_xy"] = [_r(p.scale_xy[0], 5), _r(p.scale_xy[1], 5)]
     doc: dict[str, Any] = {
         "version": SCHEMA_VERSION,
         "image": m.image,
