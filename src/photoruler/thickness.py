@@ -21,6 +21,7 @@ import numpy as np
 from .types import FloatArray, ObjectMeasurement, Plane
 
 MIN_HEIGHT_MM = 3.0
+_ECHO = 0.4  # a wall-like edge on this share of the far side too means a printed border
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +122,6 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
         near = np.abs(t - d_med) < 0.3 * d_med + 2 * step
         c_b = np.abs(prof_b[:, -3:].mean(axis=1) - prof_b[:, :2].mean(axis=1)) + 10.0
         echo = (g_b[:, near].max(axis=1) * 4.0 > 0.25 * c_b).mean() if near.any() else 0.0
-        if echo > 0.4:
+        if echo > _ECHO:
             return Thickness(obj.id, None, agree)
     return Thickness(obj.id, med, agree)
