@@ -382,8 +382,14 @@ def edge_residual_px(
 
     A measure of corner noise used for the uncertainty estimate.
     """
-    roi, off = _roi(to_gray(gray), np.asarray(corners_px, dtype=np.float64))
-    gray_f = roi
+    # crop around the marker before any colour conversion: the full photo was already
+    # converted once by detect_markers, and only the marker's surroundings are sampled
+    roi, off = _roi(gray, np.asarray(corners_px, dtype=np.float64))
+    gray_f = (
+        cv2.cvtColor(roi.astype(np.uint8), cv2.COLOR_BGR2GRAY).astype(np.float32)
+        if roi.ndim == 3
+        else roi
+    )
     corners = np.asarray(corners_px, dtype=np.float64) - off
     area2 = float(
         np.sum(

@@ -255,7 +255,8 @@ def measure(
     OUT/measurements.jsonl and OUT/failures.csv; a bad file never stops it. Exit code 0:
     all measured; 1: some failed; 130: interrupted (rerun with --resume).
     """
-    from ..pipeline import measure_path
+    from ..io import load_image
+    from ..pipeline import measure_image
 
     camera = None
     if camera_name or calibration_file:
@@ -286,8 +287,9 @@ def measure(
     check_single_outputs(batch_opts, force, annotate=annotate_path)
     for p in (csv_path, annotate_path):
         check_output(p, force)
+    loaded = load_image(images[0], max_pixels=opts.max_pixels)  # decoded once, drawn on below
     try:
-        m = measure_path(images[0], opts)
+        m = measure_image(loaded, opts)
     except MarkerNotFoundError:
         if opts.marker_size_mm is None and dictionary is None:
             raise ConfigError(
@@ -311,21 +313,26 @@ def measure(
 
         write_csv([m], csv_path, units=units)
     if annotate_path:
-        write_annotated(m, annotate_path, units=units)
+        write_annotated(m, annotate_path, units=units, pixels=loaded.pixels)
     write_single_outputs(m, batch_opts, force)
     if not m.objects:
         raise NoObjectError(f"no object found on the sheet in {os.path.basename(m.image)}")
     return None
 
 
-def write_annotated(m: Measurement, path: str, *, units: str = "mm") -> None:
-    """Draw and save the annotated photo (format from the file name)."""
+def write_annotated(
+    m: Measurement, path: str, *, units: str = "mm", pixels: Any | None = None
+) -> None:
+    """Draw and save the annotated photo (format from the file name).
+
+    ``pixels`` is the decoded photo; without it the photo is read again from ``m.image``.
+    """
     import cv2
 
     from ..io import load_image
     from ..report.annotate import annotate
 
-    img = annotate(load_image(m.image).pixels, m, units=units)
+    img = annotate(pixels if pixels is not None else load_image(m.image).pixels, m, units=units)
     ext = Path(path).suffix.lower() or ".jpg"
     ok, buf = cv2.imencode(
         ext, img, [cv2.IMWRITE_JPEG_QUALITY, 92] if ext in (".jpg", ".jpeg") else []
