@@ -44,6 +44,44 @@ def test_circle_measures():
     assert polygon_area(pts) == pytest.approx(np.pi * 144.0, rel=1e-5)
 
 
+def _noisy_outline(kind, rng, sigma=0.1):
+    """An outline sampled every ~1.8 units with Gaussian noise, as the segmenter returns one."""
+    if kind == "rect":
+        c = _rect(60.0, 30.0, 23.0)
+        out = []
+        for a, b in zip(c, np.roll(c, -1, axis=0), strict=True):
+            n = int(np.linalg.norm(b - a) / 1.8)
+            out.append(a + np.linspace(0, 1, n, endpoint=False)[:, None] * (b - a))
+        pts = np.concatenate(out)
+    else:
+        t = np.linspace(0, 2 * np.pi, int(2 * np.pi * 15 / 1.8), endpoint=False)
+        pts = np.stack([15.0 * np.cos(t), 15.0 * np.sin(t)], axis=1)
+    return pts + rng.normal(0.0, sigma, pts.shape)
+
+
+def test_straight_sides_remove_the_noise_bias_of_extremes():
+    # the outermost of many noisy points lies ~2 sigma out: 60 x 30 reads 0.2-0.4 too large
+    rng = np.random.default_rng(3)
+    plain, robust = [], []
+    for _ in range(20):
+        pts = _noisy_outline("rect", rng)
+        plain.append(min_area_rect(pts)[1:3])
+        robust.append(min_area_rect(pts, straight_band=1.0)[1:3])
+        _, fmin = feret_diameters(pts, straight_band=1.0)
+        assert fmin <= robust[-1][1] + 0.05
+    plain_err = np.mean(plain, axis=0) - [60.0, 30.0]
+    robust_err = np.mean(robust, axis=0) - [60.0, 30.0]
+    assert (plain_err > 0.15).all()
+    assert np.abs(robust_err).max() < 0.05
+
+
+def test_straight_sides_leave_curves_to_their_extremes():
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        pts = _noisy_outline("circle", rng)
+        assert min_area_rect(pts, straight_band=1.0)[2] == min_area_rect(pts)[2]
+
+
 def test_feret_of_square_is_diagonal():
     fmax, fmin = feret_diameters(_rect(30.0, 30.0, 17.0))
     assert fmax == pytest.approx(30.0 * np.sqrt(2))

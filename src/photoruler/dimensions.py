@@ -15,6 +15,11 @@ from .errors import ConfigError
 from .geometry import convex_hull, feret_diameters, min_area_rect, perimeter, polygon_area
 from .types import FloatArray, ObjectMeasurement, ObjectRegion, Plane, Uncertainty
 
+# An outline point within this many pixels of a min-area rectangle's side counts as lying on
+# it: several times the refined outline's noise (about 0.05-0.2 px), far below any curvature
+# that matters (a circle of radius R px stays within it over only 2 sqrt(2 R) px).
+STRAIGHT_BAND_PX = 1.0
+
 
 def footprint_from_outline(
     outline_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float, *, directions: int = 720
@@ -89,9 +94,11 @@ def measure_region(
     shape_mm = contour_mm
     if height_mm and plane.pose is not None:
         shape_mm = footprint_from_outline(contour_mm, plane.pose.center_mm, height_mm)
-    center_mm, length, width, angle = min_area_rect(shape_mm)
+    band_mm = STRAIGHT_BAND_PX * plane.mm_per_px_near(r.contour_px)
+    center_mm, length, width, angle = min_area_rect(shape_mm, straight_band=band_mm)
     area = polygon_area(shape_mm)
-    fmax, fmin = feret_diameters(shape_mm)
+    fmax, fmin = feret_diameters(shape_mm, straight_band=band_mm)
+    fmin = min(fmin, width)
     center_px = plane.to_image(center_mm[None, :])[0]
     flags = ["touches_border"] if r.touches_border else []
     return ObjectMeasurement(

@@ -43,8 +43,16 @@ def convex_hull(points: FloatArray) -> FloatArray:
     return p[idx]
 
 
-def min_area_rect(points: FloatArray) -> tuple[FloatArray, float, float, float]:
+def min_area_rect(
+    points: FloatArray, *, straight_band: float | None = None
+) -> tuple[FloatArray, float, float, float]:
     """Minimum-area enclosing rectangle.
+
+    With ``straight_band`` (the outline's noise scale, in the points' units), a side of the
+    rectangle that rests on a long straight run of the outline is placed on that run's
+    median instead of its outermost point: the maximum of many noisy edge points lies a few
+    noise sigmas outside the edge, which would make every straight-sided object read wide
+    (see :func:`straight_side`). Sides touching a curve or a vertex keep the extreme.
 
     Returns:
         (center (2,), length, width, angle_deg): length >= width; ``angle_deg`` is the long
@@ -73,6 +81,13 @@ def min_area_rect(points: FloatArray) -> tuple[FloatArray, float, float, float]:
     k = int(np.argmin((amax - amin) * (bmax - bmin)))
     u, v = us[k], vs[k]
     a0, a1, b0, b1 = amin[k], amax[k], bmin[k], bmax[k]
+    if straight_band:
+        p = np.asarray(points, dtype=np.float64)
+        pa, pb = p @ u, p @ v
+        a0 = straight_side(pa, pb, a0, inward=1.0, band=straight_band)
+        a1 = straight_side(pa, pb, a1, inward=-1.0, band=straight_band)
+        b0 = straight_side(pb, pa, b0, inward=1.0, band=straight_band)
+        b1 = straight_side(pb, pa, b1, inward=-1.0, band=straight_band)
     la, lb = a1 - a0, b1 - b0
     center = u * (a0 + a1) / 2 + v * (b0 + b1) / 2
     long_dir = u if la >= lb else v
@@ -81,6 +96,46 @@ def min_area_rect(points: FloatArray) -> tuple[FloatArray, float, float, float]:
     if angle >= 180.0 - 1e-9:
         angle = 0.0
     return np.asarray(center), float(length), float(width), angle
+
+
+def straight_side(
+    across: FloatArray, along: FloatArray, extreme: float, *, inward: float, band: float
+) -> float:
+    """Robust position of one side of an enclosing rectangle.
+
+    ``across`` is each outline point's coordinate across the side, ``along`` along it, and
+    ``extreme`` the side's position (the outermost ``across``); ``inward`` is +1 when the
+    inside lies towards larger ``across``. The points within ``band`` of the extreme count
+    as the side's run when they cover at least half of the rectangle's side without a gap
+    larger than a tenth of it, and its outer thirds sag inwards by less than a quarter of
+    ``band`` against its middle third: a straight edge, not a flat curve. The side is then
+    placed on their median ``across`` (over the run's middle 80 %, away from the corners'
+    rounding); otherwise the extreme stays.
+    """
+    c = np.asarray(across, dtype=np.float64)
+    s = np.asarray(along, dtype=np.float64)
+    near = inward * (c - extreme) <= band
+    if int(near.sum()) < 8:
+        return float(extreme)
+    s_run = np.sort(s[near])
+    side_len = float(s.max() - s.min())
+    span = float(s_run[-1] - s_run[0])
+    if side_len <= 0 or span < 0.5 * side_len or np.diff(s_run).max() > 0.1 * side_len:
+        return float(extreme)
+    lo, hi = s_run[0] + 0.1 * span, s_run[-1] - 0.1 * span
+    mid = near & (s >= lo) & (s <= hi)
+    if int(mid.sum()) < 6:
+        return float(extreme)
+    # straight, not a flat curve: the run's outer thirds lie no further inside than its middle
+    third = (hi - lo) / 3.0
+    ends = mid & ((s < lo + third) | (s > hi - third))
+    centre = mid & (s >= lo + third) & (s <= hi - third)
+    if not ends.any() or not centre.any():
+        return float(extreme)
+    sag = inward * (float(np.median(c[ends])) - float(np.median(c[centre])))
+    if sag > 0.25 * band:
+        return float(extreme)
+    return float(np.median(c[mid]))
 
 
 def rect_corners(center: FloatArray, length: float, width: float, angle_deg: float) -> FloatArray:
@@ -95,8 +150,13 @@ def rect_corners(center: FloatArray, length: float, width: float, angle_deg: flo
     )
 
 
-def feret_diameters(points: FloatArray) -> tuple[float, float]:
+def feret_diameters(
+    points: FloatArray, *, straight_band: float | None = None
+) -> tuple[float, float]:
     """(max, min) caliper diameters of a point set.
+
+    ``straight_band`` places the minimum caliper's jaws on straight runs of the outline as
+    :func:`min_area_rect` does (so that ``feret_min <= width`` holds for both estimates).
 
     Examples:
         >>> mx, mn = feret_diameters(np.array([[0, 0], [3, 0], [3, 3], [0, 3]], float))
@@ -116,7 +176,15 @@ def feret_diameters(points: FloatArray) -> tuple[float, float]:
     normals = np.stack([-edges[ok, 1], edges[ok, 0]], axis=1) / norms[ok, None]
     proj = hull @ normals.T  # (H, E)
     widths = proj.max(axis=0) - proj.min(axis=0)
-    return fmax, float(widths.min())
+    k = int(np.argmin(widths))
+    if not straight_band:
+        return fmax, float(widths[k])
+    p = np.asarray(points, dtype=np.float64)
+    n = normals[k]
+    across, along = p @ n, p @ np.array([-n[1], n[0]])
+    lo = straight_side(across, along, float(proj[:, k].min()), inward=1.0, band=straight_band)
+    hi = straight_side(across, along, float(proj[:, k].max()), inward=-1.0, band=straight_band)
+    return fmax, float(hi - lo)
 
 
 def rigid_fit(src: FloatArray, dst: FloatArray) -> tuple[float, FloatArray]:

@@ -292,6 +292,13 @@ class Plane:
             pts = self.camera.distort(pts)
         return pts
 
+    def mm_per_px_near(self, points_px: FloatArray) -> float:
+        """Local scale (mm per pixel, the root of the area ratio) at the points' centroid."""
+        c = np.asarray(points_px, dtype=np.float64).reshape(-1, 2).mean(axis=0)
+        mm = self.to_plane(np.array([c, c + np.array([1.0, 0.0]), c + np.array([0.0, 1.0])]))
+        a, b = mm[1] - mm[0], mm[2] - mm[0]
+        return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ObjectRegion:

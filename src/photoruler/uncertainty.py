@@ -13,18 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import min_area_rect, polygon_area
-from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty, apply_homography
+from .types import ObjectMeasurement, Plane, Uncertainty, apply_homography
 
 EDGE_SIGMA_FLOOR_PX = 0.15
 _SAMPLES = 32
-
-
-def _local_mm_per_px(plane: Plane, pts_px: FloatArray) -> float:
-    c = pts_px.mean(axis=0)
-    probe = np.array([c, c + np.array([1.0, 0.0]), c + np.array([0.0, 1.0])])
-    mm = plane.to_plane(probe)
-    a, b = mm[1] - mm[0], mm[2] - mm[0]
-    return float(np.sqrt(abs(a[0] * b[1] - a[1] * b[0])))
 
 
 def object_uncertainty(o: ObjectMeasurement, plane: Plane, *, seed: int = 0) -> Uncertainty:
@@ -53,7 +45,7 @@ def object_uncertainty(o: ObjectMeasurement, plane: Plane, *, seed: int = 0) -> 
         if len(lengths) > 2:
             sl, sw, sa = float(np.std(lengths)), float(np.std(widths)), float(np.std(areas))
     # part 2: the outline's own edge location
-    mmpp = _local_mm_per_px(plane, o.contour_px)
+    mmpp = plane.mm_per_px_near(o.contour_px)
     edge_px = max(EDGE_SIGMA_FLOOR_PX, 0.25 * float(getattr(o, "edge_sharpness_px", 1.0) or 1.0))
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
