@@ -10,7 +10,10 @@ photoruler is also run with each object's true height (``--object-height``) and 
 against the footprint. Matching: a truth object is found when a reported object's centre lies
 within 30 % of its width (at least 10 px) of the truth's centre; reports matching nothing
 are false positives (for the thesis method that includes the marker itself, which it never
-excludes). The real-photo table follows (benchmarks/real_photos.py).
+excludes). Each photo is handed to photoruler as a phone would, with the 35 mm equivalent focal
+length in its EXIF (``synth.phone_exif``, whole millimetres); ``--no-exif`` measures the bare
+pixels, and the ``thick`` footprint is shown both ways. The real-photo table follows
+(benchmarks/real_photos.py).
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import photoruler
-from photoruler.synth import CATEGORIES, random_scene, render
+from photoruler.synth import CATEGORIES, phone_exif, random_scene, render
+from photoruler.types import LoadedImage
 from thesis_method import thesis_measure_objects
 
 
@@ -137,22 +141,26 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
             )
 
 
-def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> list[str]:
+def run(
+    categories: list[str], n_images: int, size: tuple[int, int] | None, *, exif: bool = True
+) -> list[str]:
     """Run the benchmark; returns the markdown table lines."""
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for cat in categories:
-        pr, th, pr_h = Tally(), Tally(), Tally()
+        pr, th, pr_h, pr_n = Tally(), Tally(), Tally(), Tally()
         for seed in range(n_images):
             kwargs = {"image_size_px": size} if size else {}
             scene = random_scene(1000 + seed, cat, **kwargs)
             img, truth = render(scene)
             mk = scene.markers[0]
+            # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
+            photo = LoadedImage(pixels=img, exif=phone_exif(scene.camera)) if exif else img
             t0 = time.perf_counter()
             try:
-                m = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+                m = photoruler.measure(photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
                 rep = _reported(m)
                 _count_thick(truth, m)
             except photoruler.PhotorulerError:
@@ -185,7 +193,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 t0 = time.perf_counter()
                 try:
                     m2 = photoruler.measure(
-                        img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
+                        photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
                     )
                     rep_c = _reported(m2)
                 except photoruler.PhotorulerError:
@@ -196,7 +204,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 t0 = time.perf_counter()
                 try:
                     m0 = photoruler.measure(
-                        img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary
+                        photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary
                     )
                     # give each reported object the height of the truth object it lies on
                     for o in m0.objects:
@@ -208,7 +216,7 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                         )
                         heights[o.id] = near.height_mm
                     m1 = photoruler.measure(
-                        img,
+                        photo,
                         marker_size_mm=mk.size_mm,
                         dictionary=mk.dictionary,
                         object_height_mm=heights,
@@ -217,9 +225,24 @@ def run(categories: list[str], n_images: int, size: tuple[int, int] | None) -> l
                 except photoruler.PhotorulerError:
                     rep_h = []
                 _score(pr_h, truth, rep_h, time.perf_counter() - t0, kind="footprint")
+                if exif:  # the same without the EXIF focal length (a screenshot, a scan)
+                    t0 = time.perf_counter()
+                    try:
+                        m3 = photoruler.measure(
+                            img,
+                            marker_size_mm=mk.size_mm,
+                            dictionary=mk.dictionary,
+                            object_height_mm=heights,
+                        )
+                        rep_n = _reported(m3)
+                    except photoruler.PhotorulerError:
+                        rep_n = []
+                    _score(pr_n, truth, rep_n, time.perf_counter() - t0, kind="footprint")
         rows = [pr.row(cat, "photoruler")]
         if cat == "thick":
             rows.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))
+            if exif:
+                rows.append(pr_n.row(cat + " (footprint, --object-height, no EXIF)", "photoruler"))
         if cat == "lens":
             rows.append(pr_h.row(cat + " (--camera profile)", "photoruler"))
         rows.append(th.row(cat, "thesis"))
@@ -240,13 +263,21 @@ def main() -> None:
     ap.add_argument("--categories", default=",".join(CATEGORIES))
     ap.add_argument("--size", default=None, help="override image size, e.g. 1600x1200")
     ap.add_argument("--out", default=None, help="also write the tables to this markdown file")
+    ap.add_argument(
+        "--no-exif",
+        action="store_true",
+        help="measure the bare pixels (by default each photo carries the EXIF focal length a phone writes)",
+    )
+    ap.add_argument("--no-real", action="store_true", help="skip the real-photo table")
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
-    lines = run(cats, args.images, size)  # type: ignore[arg-type]
-    from real_photos import real_table
+    lines = run(cats, args.images, size, exif=not args.no_exif)  # type: ignore[arg-type]
+    real: list[str] = []
+    if not args.no_real:
+        from real_photos import real_table
 
-    real = real_table()
+        real = real_table()
     text = "\n".join(lines) + "\n\n" + "\n".join(real) + "\n"
     print()
     print(text)

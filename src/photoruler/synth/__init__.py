@@ -35,6 +35,7 @@ from .scene import (
     Speck,
     TableSpec,
     focal_from_fov,
+    phone_exif,
 )
 from .truth import CameraTruth, MarkerTruth, ObjectTruth, Truth, VisibleTruth, save_scene
 
@@ -59,6 +60,7 @@ __all__ = [
     "mat_layout_name",
     "mat_offset_mm",
     "mat_scene",
+    "phone_exif",
     "random_scene",
     "render",
     "save_scene",

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from ..errors import ConfigError
-from ..types import FloatArray
+from ..types import ExifInfo, FloatArray
 from . import geometry as geo
 
 PAPER_SIZES_MM = {"A4": (297.0, 210.0), "Letter": (279.4, 215.9), "A3": (420.0, 297.0)}
@@ -38,6 +38,23 @@ def _rx(a: float) -> FloatArray:
 def _rz(a: float) -> FloatArray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def phone_exif(camera: CameraSpec) -> ExifInfo:
+    """The EXIF a phone would write for this camera: FocalLengthIn35mmFilm, whole millimetres.
+
+    The 35 mm equivalent scales the focal length by the 36 x 24 mm frame's diagonal over the
+    image's; phones round it to an integer, which leaves up to ~2 % focal error, as in real
+    photos.
+
+    Examples:
+        >>> from photoruler.synth import random_scene
+        >>> phone_exif(random_scene(1, "flat").camera).focal_length_35mm
+        33.0
+    """
+    w, h = camera.image_size_px
+    f35 = camera.focal_px * math.hypot(36.0, 24.0) / math.hypot(w, h)
+    return ExifInfo(focal_length_35mm=float(round(f35)), make="photoruler", model="synth")
 
 
 def focal_from_fov(image_size_px: tuple[int, int], diagonal_fov_deg: float) -> float:
