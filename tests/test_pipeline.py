@@ -56,9 +56,10 @@ def test_categories_within_tolerance(category, seeds):
     for seed in seeds:
         image, truth, _ = rendered(seed, category, SIZE)
         m = _measure(image, truth)
-        errs += _check(truth, m, rel=0.02, abs_mm=0.3)
+        errs += _check(truth, m, rel=0.015, abs_mm=0.3)
     # the benchmark's targets are 0.5 % mean over 20+ photos; two photos may sit a little above
-    assert np.mean(errs) < 0.01, f"mean error {100 * np.mean(errs):.2f} %"
+    # (these seeds measure 0.05-0.42 % mean, 1.33 % at worst)
+    assert np.mean(errs) < 0.006, f"mean error {100 * np.mean(errs):.2f} %"
 
 
 def test_small_marker_full_hd():

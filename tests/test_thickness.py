@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import match, rendered
 
 import photoruler
+from conftest import match, rendered
 from photoruler.synth import phone_exif
 from photoruler.types import LoadedImage
 
@@ -64,7 +64,9 @@ def test_likely_thick_fires_on_thick_objects_with_their_height():
     assert hits >= 0.6 * thick
 
 
-@pytest.mark.parametrize(("seed", "category"), [(1000, "flat"), (1003, "tilt_mid"), (1001, "clutter")])
+@pytest.mark.parametrize(
+    ("seed", "category"), [(1000, "flat"), (1003, "tilt_mid"), (1001, "clutter")]
+)
 def test_flat_objects_are_not_called_thick(seed, category):
     photo, _truth, scene = _photo(seed, category)
     m = _measure(photo, scene)

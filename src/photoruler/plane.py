@@ -468,16 +468,22 @@ def _print_scale_check(
     if ratio is None or not np.isfinite(ratio):
         return None, []
     off = abs(ratio - 1.0)
+    # without a lens profile, a strongly distorting lens bends the marker the same way
+    lens = (
+        ""
+        if camera is not None and camera.distortion
+        else " (or the lens distorts it: calibrate the camera and pass --camera)"
+    )
     if off > PRINT_SCALE_REFUSE:
         raise CalibrationError(
             f"the {what}'s x and y scales differ by {100 * off:.1f} %: it was printed stretched "
-            "(fit to page?) — print at 100 % / actual size"
+            f"(fit to page?) — print at 100 % / actual size{lens}"
         )
     warnings = []
     if off > PRINT_SCALE_WARN:
         warnings.append(
             f"the {what}'s x and y scales differ by {100 * off:.1f} %: was it printed stretched "
-            "(fit to page?) — print at 100 % / actual size; lengths may be off by as much"
+            f"(fit to page?) — print at 100 % / actual size{lens}; lengths may be off by as much"
         )
     return (float(ratio), 1.0), warnings
 
