@@ -64,7 +64,7 @@ def synth_views(n: int, seed: int = 0) -> list[np.ndarray]:
 
 @pytest.fixture(scope="module")
 def views():
-    return synth_views(14)
+    return synth_views(20)
 
 
 def test_calibration_recovers_focal_length_and_distortion(views):
@@ -73,8 +73,9 @@ def test_calibration_recovers_focal_length_and_distortion(views):
     )
     cam = res.camera
     assert res.rms_px < 0.5
+    # the target: fx and k1 within 1 % from 10-20 views (20 views: 0.03 % and 0.3 %)
     assert cam.focal_px == pytest.approx(FX, rel=0.01)
-    assert cam.distortion[0] == pytest.approx(K1, rel=0.05, abs=0.01)
+    assert cam.distortion[0] == pytest.approx(K1, rel=0.01)
     assert cam.principal_px[0] == pytest.approx((W - 1) / 2, abs=8)
     assert all(v.rms_px is not None for v in res.views)
 
