@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import photoruler
 from photoruler.synth import CATEGORIES, phone_exif, random_scene, render
-from photoruler.types import LoadedImage
+from photoruler.types import CameraModel, LoadedImage
 from thesis_method import thesis_measure_objects
 
 
@@ -85,8 +85,20 @@ def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
     return pairs, len(reported) - len(used)
 
 
+def _measure(photo, mk, **options):  # type: ignore[no-untyped-def]
+    """photoruler's measurement of a photo with its reference marker, or None when refused."""
+    try:
+        return photoruler.measure(
+            photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, **options
+        )
+    except photoruler.PhotorulerError:
+        return None
+
+
 def _reported(m):  # type: ignore[no-untyped-def]
-    """(length, width, centre px, 1-sigma (length, width)) per reported object."""
+    """(length, width, centre px, 1-sigma (length, width)) per reported object (none if None)."""
+    if m is None:
+        return []
     return [
         (
             o.length_mm,
@@ -159,14 +171,12 @@ def run(
             # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
             photo = LoadedImage(pixels=img, exif=phone_exif(scene.camera)) if exif else img
             t0 = time.perf_counter()
-            try:
-                m = photoruler.measure(photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
-                rep = _reported(m)
-                _count_thick(truth, m)
-            except photoruler.PhotorulerError:
-                rep = []
+            m = _measure(photo, mk)
+            if m is None:
                 pr.failed_images += 1
-            _score(pr, truth, rep, time.perf_counter() - t0)
+            else:
+                _count_thick(truth, m)
+            _score(pr, truth, _reported(m), time.perf_counter() - t0)
             t0 = time.perf_counter()
             try:
                 th_objs = thesis_measure_objects(img, mk.size_mm, mk.dictionary)
@@ -179,8 +189,6 @@ def run(
                 time.perf_counter() - t0,
             )
             if cat == "lens":
-                from photoruler.types import CameraModel
-
                 k = np.asarray(truth.camera.K, float)
                 cam = CameraModel(
                     focal_px=float(k[0, 0]),
@@ -191,53 +199,30 @@ def run(
                     aspect=float(k[1, 1] / k[0, 0]),
                 )
                 t0 = time.perf_counter()
-                try:
-                    m2 = photoruler.measure(
-                        photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
-                    )
-                    rep_c = _reported(m2)
-                except photoruler.PhotorulerError:
-                    rep_c = []
-                _score(pr_h, truth, rep_c, time.perf_counter() - t0)
-            if cat == "thick":
-                heights = {}
+                _score(
+                    pr_h,
+                    truth,
+                    _reported(_measure(photo, mk, camera=cam)),
+                    time.perf_counter() - t0,
+                )
+            if cat == "thick":  # a refused photo scores as nothing found, as above
+                # give each reported object the height of the truth object it lies on
+                heights = {
+                    o.id: min(
+                        truth.objects,
+                        key=lambda t, o=o: np.hypot(
+                            o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]
+                        ),
+                    ).height_mm
+                    for o in (m.objects if m is not None else ())
+                }
                 t0 = time.perf_counter()
-                try:
-                    m0 = photoruler.measure(
-                        photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary
-                    )
-                    # give each reported object the height of the truth object it lies on
-                    for o in m0.objects:
-                        near = min(
-                            truth.objects,
-                            key=lambda t: np.hypot(
-                                o.center_px[0] - t.center_px[0], o.center_px[1] - t.center_px[1]
-                            ),
-                        )
-                        heights[o.id] = near.height_mm
-                    m1 = photoruler.measure(
-                        photo,
-                        marker_size_mm=mk.size_mm,
-                        dictionary=mk.dictionary,
-                        object_height_mm=heights,
-                    )
-                    rep_h = _reported(m1)
-                except photoruler.PhotorulerError:
-                    rep_h = []
-                _score(pr_h, truth, rep_h, time.perf_counter() - t0, kind="footprint")
+                m1 = _measure(photo, mk, object_height_mm=heights) if m is not None else None
+                _score(pr_h, truth, _reported(m1), time.perf_counter() - t0, kind="footprint")
                 if exif:  # the same without the EXIF focal length (a screenshot, a scan)
                     t0 = time.perf_counter()
-                    try:
-                        m3 = photoruler.measure(
-                            img,
-                            marker_size_mm=mk.size_mm,
-                            dictionary=mk.dictionary,
-                            object_height_mm=heights,
-                        )
-                        rep_n = _reported(m3)
-                    except photoruler.PhotorulerError:
-                        rep_n = []
-                    _score(pr_n, truth, rep_n, time.perf_counter() - t0, kind="footprint")
+                    m3 = _measure(img, mk, object_height_mm=heights) if m is not None else None
+                    _score(pr_n, truth, _reported(m3), time.perf_counter() - t0, kind="footprint")
         rows = [pr.row(cat, "photoruler")]
         if cat == "thick":
             rows.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))

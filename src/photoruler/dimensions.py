@@ -98,6 +98,8 @@ def measure_region(
     center_mm, length, width, angle = min_area_rect(shape_mm, straight_band=band_mm)
     area = polygon_area(shape_mm)
     fmax, fmin = feret_diameters(shape_mm, straight_band=band_mm)
+    # both take their sides from straight runs, in slightly different directions: the caliper
+    # minimum can exceed the rectangle's width by that noise, never in truth
     fmin = min(fmin, width)
     center_px = plane.to_image(center_mm[None, :])[0]
     flags = ["touches_border"] if r.touches_border else []
