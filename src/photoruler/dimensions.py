@@ -120,6 +120,7 @@ def measure_region(
         height_mm=float(height_mm) if height_mm else None,
         sigma_mm=None,
         flags=tuple(flags),
+        edge_sharpness_px=r.edge_sharpness_px,
     )
 
 

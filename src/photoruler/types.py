@@ -348,6 +348,7 @@ class ObjectMeasurement:
     sigma_mm: Uncertainty | None = None
     flags: tuple[str, ...] = ()  # e.g. "touches_border", "outside_markers", "likely_thick"
     estimated_height_mm: float | None = None  # from visible side walls, when they show
+    edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))

@@ -1,8 +1,10 @@
 """Stage 5b, uncertainty: 1-sigma error bars of an object's length, width and area.
 
 Two independent parts, added in quadrature:
-* the plane: the homography's covariance (from the marker-corner noise) is sampled, and the
-  object's outline is re-measured through every sample;
+* the plane: the homography's covariance (from the marker-corner noise) is propagated to
+  the object's measures along its principal axes (sigma points: the outline is re-mapped
+  through the homography moved one standard deviation either way along each eigenvector of
+  the covariance; the measures' spread over each pair adds in quadrature);
 * the outline: each side of the min-area rectangle rests on a few extreme edge points,
   each located to about a quarter of the edge's blur width (at least 0.15 px), scaled by
   the local mm per pixel.
@@ -12,41 +14,54 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import min_area_rect, polygon_area
-from .types import ObjectMeasurement, Plane, Uncertainty, apply_homography
+from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty
 
 EDGE_SIGMA_FLOOR_PX = 0.15
-_SAMPLES = 32
+_OUTLINE_POINTS = 96  # the outline is thinned to about this many points for the plane part
 
 
-def object_uncertainty(o: ObjectMeasurement, plane: Plane, *, seed: int = 0) -> Uncertainty:
-    """1-sigma uncertainty of ``o``'s length, width and area (see module doc)."""
-    pts = o.contour_px
-    if len(pts) > 96:
-        pts = pts[:: len(pts) // 96]
-    # part 1: the plane
-    sl = sw = sa = 0.0
+def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float]:
+    """1-sigma of (length, width, area) from the homography's covariance alone (mm, mm²)."""
     cov = plane.covariance
-    if cov is not None and np.all(np.isfinite(cov)):
-        rng = np.random.default_rng(seed)
-        base = (plane.image_to_plane / plane.image_to_plane[2, 2]).ravel()[:8]
-        try:
-            draws = rng.multivariate_normal(base, cov, size=_SAMPLES, method="eigh")
-        except (np.linalg.LinAlgError, ValueError):
-            draws = np.zeros((0, 8))
-        lengths, widths, areas = [], [], []
-        for d in draws:
-            h = np.append(d, 1.0).reshape(3, 3)
-            mm = apply_homography(h, pts)
-            _, length, width, _ = min_area_rect(mm)
-            lengths.append(length)
-            widths.append(width)
-            areas.append(polygon_area(mm))
-        if len(lengths) > 2:
-            sl, sw, sa = float(np.std(lengths)), float(np.std(widths)), float(np.std(areas))
+    if cov is None or not np.all(np.isfinite(cov)):
+        return 0.0, 0.0, 0.0
+    pts = o.contour_px
+    if len(pts) > _OUTLINE_POINTS:
+        pts = pts[:: len(pts) // _OUTLINE_POINTS]
+    if plane.camera is not None and plane.camera.distortion:
+        pts = plane.camera.undistort(pts)
+    lam, vec = np.linalg.eigh(0.5 * (cov + cov.T))
+    steps = (np.sqrt(np.clip(lam, 0.0, None))[:, None] * vec.T)[lam > 0]  # (K, 8)
+    if len(steps) == 0:
+        return 0.0, 0.0, 0.0
+    base = (plane.image_to_plane / plane.image_to_plane[2, 2]).ravel()[:8]
+    hs = np.concatenate([base + steps, base - steps])
+    hs = np.concatenate([hs, np.ones((len(hs), 1))], axis=1).reshape(-1, 3, 3)
+    ph = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
+    q = np.einsum("kij,nj->kni", hs, ph)
+    mm: FloatArray = q[..., :2] / q[..., 2:3]  # (2K, N, 2)
+    # the rectangle keeps its orientation: its sides' extents along the long and short axes
+    a = np.radians(o.angle_deg)
+    u = np.array([np.cos(a), np.sin(a)])
+    v = np.array([-u[1], u[0]])
+    pa, pb = mm @ u, mm @ v
+    length = pa.max(axis=1) - pa.min(axis=1)
+    width = pb.max(axis=1) - pb.min(axis=1)
+    x, y = mm[..., 0], mm[..., 1]
+    area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - y * np.roll(x, -1, axis=1), axis=1))
+    k = len(steps)
+    return tuple(  # type: ignore[return-value]
+        float(np.sqrt(np.sum(((f[:k] - f[k:]) / 2.0) ** 2))) for f in (length, width, area)
+    )
+
+
+def object_uncertainty(o: ObjectMeasurement, plane: Plane) -> Uncertainty:
+    """1-sigma uncertainty of ``o``'s length, width and area (see module doc)."""
+    # part 1: the plane
+    sl, sw, sa = _plane_part(o, plane)
     # part 2: the outline's own edge location
     mmpp = plane.mm_per_px_near(o.contour_px)
-    edge_px = max(EDGE_SIGMA_FLOOR_PX, 0.25 * float(getattr(o, "edge_sharpness_px", 1.0) or 1.0))
+    edge_px = max(EDGE_SIGMA_FLOOR_PX, 0.25 * o.edge_sharpness_px)
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
     ew = el
