@@ -65,6 +65,49 @@ def footprint_from_outline(
     return convex_hull(pts)
 
 
+def footprint_outline(
+    outline_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float, *, tolerance_mm: float
+) -> FloatArray:
+    """A prism's footprint outline (z = 0) from its ordered visible outline and its height.
+
+    Point by point: where the outline's outward normal ``n`` points away from the camera's
+    foot point c (``n . (q - c) > 0``), the outline is the top face's edge, seen magnified
+    about c by k = H / (H - h), and is moved back by 1 / k; where it points towards c, it is
+    the bottom edge on the plane and stays. The silhouettes of vertical edges (seen along
+    the ray from c) fit neither and land outside the footprint: every point further than
+    ``tolerance_mm`` outside the support-line footprint (:func:`footprint_from_outline`,
+    exact for convex objects) is dropped. What remains keeps the outline's order and
+    density, so its straight sides are still found
+    (:func:`photoruler.geometry.straight_side`) where the hull alone has only corners.
+    """
+    q = np.asarray(outline_mm, float)
+    if height_mm <= 0 or len(q) < 8:
+        return footprint_from_outline(q, camera_xyz_mm, height_mm)
+    hull = footprint_from_outline(q, camera_xyz_mm, height_mm)  # checks the height
+    cam = np.asarray(camera_xyz_mm, float)
+    k = float(cam[2]) / (float(cam[2]) - height_mm)
+    tang = np.roll(q, -2, axis=0) - np.roll(q, 2, axis=0)
+    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
+    area2 = float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
+    if area2 < 0:
+        normal = -normal
+    top = (normal * (q - cam[None, :2])).sum(axis=1) > 0
+    out = np.where(top[:, None], cam[None, :2] + (q - cam[None, :2]) / k, q)
+    # distance outside the convex footprint: the largest excess over its edges' lines
+    e = np.roll(hull, -1, axis=0) - hull
+    ln = np.linalg.norm(e, axis=1)
+    ok = ln > 1e-12
+    nrm = np.stack([e[ok, 1], -e[ok, 0]], axis=1) / ln[ok, None]
+    if (
+        float(np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1]))
+        < 0
+    ):
+        nrm = -nrm
+    excess = (out @ nrm.T - (hull[ok] * nrm).sum(axis=1)[None, :]).max(axis=1)
+    inside = excess <= tolerance_mm
+    return out[inside] if int(inside.sum()) >= 8 else hull
+
+
 def measure_objects(
     regions: list[ObjectRegion],
     plane: Plane,
@@ -91,10 +134,12 @@ def measure_region(
 ) -> ObjectMeasurement:
     """Measures of one outline on the plane (see module doc)."""
     contour_mm = plane.to_plane(r.contour_px)
+    band_mm = STRAIGHT_BAND_PX * plane.mm_per_px_near(r.contour_px)
     shape_mm = contour_mm
     if height_mm and plane.pose is not None:
-        shape_mm = footprint_from_outline(contour_mm, plane.pose.center_mm, height_mm)
-    band_mm = STRAIGHT_BAND_PX * plane.mm_per_px_near(r.contour_px)
+        shape_mm = footprint_outline(
+            contour_mm, plane.pose.center_mm, height_mm, tolerance_mm=0.05 * band_mm
+        )
     center_mm, length, width, angle = min_area_rect(shape_mm, straight_band=band_mm)
     area = polygon_area(shape_mm)
     fmax, fmin = feret_diameters(shape_mm, straight_band=band_mm)

@@ -1,0 +1,74 @@
+"""The footprint correction on exact prism geometry (no rendering): a visible outline built
+as the hull of a footprint and its top face's projection, sampled densely with edge noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from photoruler.dimensions import footprint_from_outline, footprint_outline
+from photoruler.errors import ConfigError
+from photoruler.geometry import convex_hull, min_area_rect, project_from_height
+
+
+def _dense(poly: np.ndarray, step: float) -> np.ndarray:
+    out = []
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * np.arange(n)[:, None] / n)
+    return np.concatenate(out)
+
+
+def _visible(
+    footprint: np.ndarray, cam: np.ndarray, h: float, noise: float, seed: int
+) -> np.ndarray:
+    top = project_from_height(footprint, cam, h)
+    hull = convex_hull(np.vstack([footprint, top]))
+    pts = _dense(hull, 0.25)
+    tang = np.roll(pts, -1, axis=0) - np.roll(pts, 1, axis=0)
+    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    return pts + np.random.default_rng(seed).normal(0.0, noise, len(pts))[:, None] * normal
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_footprint_outline_recovers_a_box(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    length, width, h = 60.0, 25.0, float(rng.uniform(10, 40))
+    a = np.radians(rng.uniform(0, 180))
+    u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    c = rng.uniform(-100, 100, 2)
+    box = np.array(
+        [
+            c + sx * length / 2 * u + sy * width / 2 * v
+            for sx, sy in [(-1, -1), (1, -1), (1, 1), (-1, 1)]
+        ]
+    )
+    cam = np.array([*rng.uniform(-300, 300, 2), rng.uniform(300, 500)])
+    seen = _visible(box, cam, h, noise=0.05, seed=seed)
+    _, _, w_seen, _ = min_area_rect(seen)
+    assert w_seen > width + 0.5  # parallax: the visible outline is clearly larger
+    foot = footprint_outline(seen, cam, h, tolerance_mm=0.01)
+    _, l_f, w_f, _ = min_area_rect(foot, straight_band=0.25)
+    assert l_f == pytest.approx(length, abs=0.05)
+    assert w_f == pytest.approx(width, abs=0.05)
+    # the support-line hull rests on the outermost noisy points: it reads wide
+    _, _, w_h, _ = min_area_rect(footprint_from_outline(seen, cam, h))
+    assert w_h - width > abs(w_f - width)
+
+
+def test_footprint_outline_recovers_a_cylinder() -> None:
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    disc = np.stack([40 + 20 * np.cos(t), -30 + 20 * np.sin(t)], axis=1)
+    cam = np.array([150.0, 120.0, 350.0])
+    seen = _visible(disc, cam, 25.0, noise=0.02, seed=1)
+    foot = footprint_outline(seen, cam, 25.0, tolerance_mm=0.01)
+    _, length, width, _ = min_area_rect(foot, straight_band=0.25)
+    assert length == pytest.approx(40.0, abs=0.1)
+    assert width == pytest.approx(40.0, abs=0.1)
+
+
+def test_footprint_outline_refuses_a_height_above_the_camera() -> None:
+    sq = _dense(np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float), 0.5)
+    with pytest.raises(ConfigError, match="not below the camera"):
+        footprint_outline(sq, np.array([0.0, 0.0, 100.0]), 150.0, tolerance_mm=0.01)
