@@ -8,9 +8,13 @@ import pytest
 
 from corners import synthetic_case
 from photoruler.markers import (
+    _LOCK_MIN_PX,
+    _fit_sides,
     _marker_cells,
+    _pooled_locking,
     detect_markers,
     edge_residual_px,
+    fit_line,
     refine_corners_by_edges,
     refine_corners_by_model,
 )
@@ -129,24 +133,110 @@ def test_refinement_gives_up_on_a_blank_image() -> None:
     assert n == 0 and sigma == 0.5
 
 
-# img_02: the reference is the nearest marker of a steeply tilted 640x480 JPEG board, 24 px
-# wide, extrapolated ~12 marker widths; every method is at 10-17 % there and the result swings
-# by several % with any change of the refinement. Profile settings that got "edges" under
-# "none" (9.8 vs 10.5 %) did it through a level bias that costs 2x on the synthetic 25 px
-# markers, so it is recorded as a known limitation instead.
-_REAL_XFAIL = {"img_02": "24 px reference extrapolated across a tilted board (see comment)"}
+def _locked_side(
+    y0: float, deg: float, rng: np.random.Generator, amp: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Edge points of a near-horizontal side, measured with pixel locking of ``amp`` px."""
+    x = np.arange(0.0, 30.0, 0.5)
+    y = y0 + x * np.tan(np.radians(deg))
+    measured = y - amp * np.sin(2 * np.pi * (y + 0.5)) + rng.normal(0, 0.02, len(x))
+    return np.stack([x, measured], axis=1), np.stack([x, y], axis=1)
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(p.name, marks=pytest.mark.xfail(reason=_REAL_XFAIL[p.name], strict=False))
-        if p.name in _REAL_XFAIL
-        else p.name
-        for p in PHOTOS
-    ],
-)
+@pytest.mark.parametrize("amp", [0.0, 0.12])
+def test_pixel_locking_is_fitted_and_taken_off(amp: float) -> None:
+    # sides at 1-9° give the locking error; sides at 1° (half a pixel row) are corrected
+    rng = np.random.default_rng(0)
+    down = np.array([0.0, 1.0])
+    samples = [
+        (
+            [_locked_side(rng.uniform(0, 50), rng.uniform(1, 9), rng, amp)[0] for _ in range(4)],
+            [down] * 4,
+        )
+        for _ in range(6)
+    ]
+    nodes = _pooled_locking(samples)
+    if amp < _LOCK_MIN_PX:
+        assert nodes is None  # an unlocked photo is left alone
+        return
+    assert nodes is not None  # the error, recovered from the sides' scatter alone
+    phase = np.arange(1, len(nodes) + 1) / (2 * (len(nodes) + 1))
+    assert np.abs(nodes + amp * np.sin(2 * np.pi * phase)).max() < 0.01
+    plain, corrected = [], []
+    for y0 in np.arange(100.05, 101.0, 0.1):
+        measured, true = _locked_side(y0, 1.0, rng, amp)
+        for fit, errors in (
+            (fit_line(measured), plain),
+            (_fit_sides([measured], [down], nodes)[0], corrected),
+        ):
+            assert fit is not None
+            c, d, _ = fit
+            ends = c[1] + (true[[0, -1], 0] - c[0]) * d[1] / d[0]
+            errors.append(np.abs(ends - true[[0, -1], 1]).max())
+    assert min(plain) > 0.1  # the plain line fit is off by a tenth of a pixel or more
+    assert max(corrected) < 0.03
+
+
+def _sharp_board(seed: int, steepness: float) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """3x3 DICT_6X6_250 markers of 24 px within 4° of the pixel axes, box-sampled, nearly
+    unblurred, then through an S-shaped tone curve of ``steepness`` (0: linear): the
+    curve makes the one partly covered pixel of each edge nearly black or white, i.e.
+    pixel locking. Returns the image and the exact corners by id."""
+    from scipy.special import ndtr
+
+    rng = np.random.default_rng(seed)
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_250)
+    ss, size = 8, 220
+    fine = np.full((size * ss, size * ss), 255, np.float32)
+    truth = {}
+    src = np.array([[0, 0], [128, 0], [128, 128], [0, 128]], np.float32) - 0.5
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * 12.0
+    for k in range(9):
+        marker = cv2.aruco.generateImageMarker(dictionary, k, 128, borderBits=1)
+        centre = np.array([40 + 60 * (k % 3), 40 + 60 * (k // 3)]) + rng.uniform(-3, 3, 2)
+        a = np.radians(rng.uniform(-4, 4))
+        rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        truth[k] = centre + square @ rot.T + rng.uniform(-0.3, 0.3, (4, 2))
+        h = cv2.getPerspectiveTransform(src, ((truth[k] + 0.5) * ss - 0.5).astype(np.float32))
+        warped = cv2.warpPerspective(
+            marker.astype(np.float32), h, (size * ss, size * ss), borderValue=-1.0
+        )
+        fine = np.where(warped >= 0, warped, fine)
+    img = cv2.GaussianBlur(
+        cv2.resize(fine, (size, size), interpolation=cv2.INTER_AREA), (0, 0), 0.35
+    )
+    img = img / 255.0 if steepness == 0 else ndtr(steepness * (img / 255.0 - 0.5))
+    img = 40 + 170 * img + rng.normal(0, 1.0, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8), truth
+
+
+@pytest.mark.parametrize("steepness", [0.0, 8.0])
+def test_pixel_locking_correction_on_a_sharp_board(steepness: float, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # measured: 0.15 px either way without locking; with it 0.28 px plain, 0.15 px corrected
+    import photoruler.markers as markers
+
+    def mean_error() -> float:
+        errors = []
+        for seed in (0, 1):
+            img, truth = _sharp_board(seed, steepness)
+            dets = detect_markers(img, dictionary="DICT_6X6_250")
+            assert sorted(d.id for d in dets) == list(range(9))
+            errors += [np.linalg.norm(d.corners_px - truth[d.id], axis=1).mean() for d in dets]
+        return float(np.mean(errors))
+
+    corrected = mean_error()
+    monkeypatch.setattr(markers, "_LOCK_MIN_PX", np.inf)
+    plain = mean_error()
+    if steepness == 0.0:
+        assert corrected == plain  # no locking found, nothing changed
+    else:
+        assert plain > 0.25 and corrected < 0.65 * plain
+
+
+@pytest.mark.parametrize("name", [p.name for p in PHOTOS])
 def test_real_photo_edges_beat_plain_opencv(real_root, name: str) -> None:  # type: ignore[no-untyped-def]
+    # img_02 (24 px markers within a few degrees of the pixel axes, sharp JPEG) needs the
+    # pixel-locking correction: 11.8 % without it, 3.0 % with it, against 10.5 % for "none"
     photo = next(p for p in PHOTOS if p.name == name)
     edges = evaluate(photo, real_root, "edges")
     none = evaluate(photo, real_root, "none")
@@ -155,8 +245,8 @@ def test_real_photo_edges_beat_plain_opencv(real_root, name: str) -> None:  # ty
     assert e < n, f"{name}: edges {100 * e:.2f} % vs none {100 * n:.2f} %"
 
 
-def test_real_photos_with_large_markers_within_one_percent(real_root) -> None:  # type: ignore[no-untyped-def]
+def test_real_photos_with_large_markers_within_half_a_percent(real_root) -> None:  # type: ignore[no-untyped-def]
     for photo in PHOTOS:
         if photo.name.startswith("halcon"):  # 80 px markers, sharp industrial camera
             e = np.median(evaluate(photo, real_root, "edges").all_errors)
-            assert e <= 0.01, f"{photo.name}: {100 * e:.2f} %"
+            assert e <= 0.005, f"{photo.name}: {100 * e:.2f} %"  # measured 0.37 and 0.30 %

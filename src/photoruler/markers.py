@@ -12,6 +12,14 @@ the side. The profiles reach 0.6 module (at least 1.5 px) inside and outside the
 and cover all but 3 % of it at each end. Markers under 16 px wide,
 where the profiles of a side overlap the neighbouring cells, go on to ``"model"``.
 
+On sharp photos (edges going from light to dark within one pixel, as in small webcam
+JPEGs) the crossings are pulled towards pixel boundaries ("pixel locking", up to 0.3 px).
+Along a tilted side this averages out; a side within a few degrees of a pixel axis would
+shift and tilt, putting a 24 px marker's corners 0.3 px off. So the locking error, a
+periodic function of the sub-pixel phase, is fitted to the sides of all markers of the
+photo together and taken off the sides that cross fewer than 3 pixel rows or columns
+(see ``_fit_sides``). Photos with less than 0.1 px of it are left as they are.
+
 Corner refinement ``"model"`` starts from the edge fit and fits a rendered model of the
 whole marker (its known cells and a strip of quiet zone, mapped through the corners'
 homography, Gaussian blur, dark and light levels with a linear gradient) to the pixels by
@@ -53,6 +61,15 @@ _TRIM = 0.03  # fraction of each side left out at both ends (chosen on real and 
 _MODEL_BELOW_PX = 16.0  # "edges" hands markers narrower than this to the model fit
 _MODEL_MAX_SPAN_PX = 48.0  # the model fit uses every pixel of markers up to this wide
 _MODEL_RING = 0.6  # the model fit covers the marker and this many modules of quiet zone
+# pixel locking (see _fit_sides); chosen on the real photos' leave-one-out corner check
+_LOCK_NODES = 7  # free nodes of the locking error on the half pixel (see _locking_basis)
+_LOCK_MAX_DEG = 10.0  # the locking error is fitted on sides this close to a pixel axis
+_LOCK_MAX_SWEEP_PX = 3.0  # and taken off sides crossing fewer pixel rows or columns
+_LOCK_MIN_GAIN = 0.1  # the modelled measurement keeps this much of a true shift (see _monotone)
+_LOCK_MIN_PX = 0.1  # a photo whose locking error stays under this is left uncorrected
+_LOCK_ROUNDS = 3  # rounds of the pooled fit (the error, then the lines)
+_LOCK_STEPS = 20  # at most this many Newton steps per line
+_LOCK_TOL_PX = 1e-3  # a line whose step is smaller than this has converged
 DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this large
 
 SURVEY_DICTIONARIES = (
@@ -142,19 +159,32 @@ def detect_markers(
     if found_ids is None:
         return []
     name = display_name(dictionary)
-    out: list[MarkerDetection] = []
+    found: list[tuple[int, FloatArray]] = []
     for c, i in zip(corners, found_ids.ravel(), strict=True):
         if ids is not None and int(i) not in ids:
             continue
         pts: FloatArray = c.reshape(4, 2).astype(np.float64)
         if f != 1.0:
             pts = (pts + 0.5) * f - 0.5
-        method = refinement
-        if ours:
-            refined, method = _refine_ours(gray, pts, dictionary, int(i), refinement)
-            if refined is not None:
-                pts = refined
-        out.append(MarkerDetection(id=int(i), dictionary=name, corners_px=pts, refinement=method))
+        found.append((int(i), pts))
+    out: list[MarkerDetection] = []
+    if ours:
+        for (marker_id, pts), (refined, method) in zip(
+            found, _refine_ours(gray, found, dictionary, refinement), strict=True
+        ):
+            out.append(
+                MarkerDetection(
+                    id=marker_id,
+                    dictionary=name,
+                    corners_px=pts if refined is None else refined,
+                    refinement=method,
+                )
+            )
+    else:
+        out = [
+            MarkerDetection(id=marker_id, dictionary=name, corners_px=pts, refinement=refinement)
+            for marker_id, pts in found
+        ]
     out.sort(key=lambda m: m.id)
     return out
 
@@ -172,24 +202,45 @@ def _roi(gray: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
 
 
 def _refine_ours(
-    gray: np.ndarray, pts: FloatArray, dictionary: str, marker_id: int, refinement: str
-) -> tuple[FloatArray | None, str]:
-    """Edge-line fit, then (for "model", or small markers) the model fit; and what was used."""
-    roi, off = _roi(gray, pts)
-    local = pts - off
-    edges = refine_corners_by_edges(roi, local, bits=_marker_bits(dictionary))
-    start = local if edges is None else edges
-    side = float(np.mean(np.linalg.norm(np.roll(local, -1, axis=0) - local, axis=1)))
-    if refinement == "model" or side < _MODEL_BELOW_PX:
-        cells = _marker_cells(dictionary, marker_id)
-        model = None if cells is None else refine_corners_by_model(roi, start, cells)
-        if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
-            2.0, 0.15 * side
-        ):
-            return model + off, "model"
-    if edges is None:
-        return None, "none"
-    return edges + off, "edges"
+    gray: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
+) -> list[tuple[FloatArray | None, str]]:
+    """Edge-line fit, then (for "model", or small markers) the model fit; and what was used.
+
+    The pixel-locking error of the edge points (see ``_fit_sides``) is a property of the
+    camera and the photo's sharpness, not of one marker: it is fitted to the edge points of
+    all markers together, and where it reaches ``_LOCK_MIN_PX`` every marker is refitted
+    with it taken off. Weaker locking is left alone: on the real photos with 0.02-0.09 px
+    of it (sharp industrial camera, phone photos) taking it off did not make the corners
+    better, while the 640x480 webcam JPEGs have 0.2-0.3 px.
+    """
+    bits = _marker_bits(dictionary)
+    rois = [_roi(gray, pts) for _, pts in found]
+    first = [
+        _edges_fit(roi, pts - off, bits=bits)
+        for (_, pts), (roi, off) in zip(found, rois, strict=True)
+    ]
+    locking = _pooled_locking([(f[1], f[2]) for f in first if f[0] is not None])
+    out: list[tuple[FloatArray | None, str]] = []
+    for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
+        local = pts - off
+        edges = fit[0]
+        if edges is not None and locking is not None:
+            # refit the last sides' points: the corrected corners are a fraction of a pixel
+            # from the plain ones, too close to change where the profiles fall
+            lines = _fit_sides(fit[1], fit[2], locking)
+            edges = None if lines is None else _corners_of(lines, local)
+        start = local if edges is None else edges
+        side = float(np.mean(np.linalg.norm(np.roll(local, -1, axis=0) - local, axis=1)))
+        if refinement == "model" or side < _MODEL_BELOW_PX:
+            cells = _marker_cells(dictionary, marker_id)
+            model = None if cells is None else refine_corners_by_model(roi, start, cells)
+            if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
+                2.0, 0.15 * side
+            ):
+                out.append((model + off, "model"))
+                continue
+        out.append((None, "none") if edges is None else (edges + off, "edges"))
+    return out
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
@@ -290,6 +341,14 @@ def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
 
     Returns (point_on_line, unit_direction, rms_residual_px) or None.
     """
+    fit = _fit_line_inliers(points)
+    return None if fit is None else fit[:3]
+
+
+def _fit_line_inliers(
+    points: FloatArray,
+) -> tuple[FloatArray, FloatArray, float, np.ndarray] | None:
+    """``fit_line`` and the mask of the points it kept."""
     pts = np.asarray(points, dtype=np.float64)
     keep = np.ones(len(pts), dtype=bool)
     for _ in range(3):
@@ -308,7 +367,234 @@ def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
     if keep.sum() < 4:
         return None
     rms = float(np.sqrt(np.mean(r[keep] ** 2)))
-    return c, direction, rms
+    return c, direction, rms, keep
+
+
+def _locking_basis(foot: FloatArray, inward: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Basis of the locking error at edge points whose true position is ``foot``.
+
+    The error of a measured coordinate is an odd, periodic function ``E`` of its true
+    sub-pixel phase (the coordinate along the pixel axis nearest the normal, 0 at pixel
+    boundaries, i.e. coordinate = j + 0.5), piecewise linear between ``_LOCK_NODES`` nodes
+    evenly inside the half period (0, 0.5) and zero at both ends (odd: a mirrored sensor
+    sees the mirrored error). Returns (K, nodes) arrays: the shift along ``inward`` per unit
+    of each node's value, and its derivative with respect to moving the foot along
+    ``inward``. Sides further than ``_LOCK_MAX_DEG`` from a pixel axis get zeros: their
+    crossings sample every phase, and the one-axis model does not describe them.
+    """
+    m = _LOCK_NODES
+    basis, slope = np.zeros((len(foot), m)), np.zeros((len(foot), m))
+    ax = int(abs(inward[1]) > abs(inward[0]))
+    if abs(inward[1 - ax]) > np.sin(np.radians(_LOCK_MAX_DEG)):
+        return basis, slope
+    phase = np.mod(foot[:, ax] + 0.5, 1.0)
+    odd = np.where(phase < 0.5, 1.0, -1.0)
+    per_phase = 2 * (m + 1)  # node spacings per unit of phase
+    u = np.minimum(phase, 1.0 - phase) * per_phase
+    j = np.minimum(np.floor(u).astype(int), m)
+    f = u - j
+    rows = np.arange(len(foot))
+    for node, weight, rise in ((j - 1, 1.0 - f, -1.0), (j, f, 1.0)):
+        ok = (node >= 0) & (node < m)
+        basis[rows[ok], node[ok]] = inward[ax] * odd[ok] * weight[ok]
+        slope[rows[ok], node[ok]] = inward[ax] ** 2 * rise * per_phase
+    return basis, slope
+
+
+def _odd_period(nodes: FloatArray) -> FloatArray:
+    """The locking error at the 2 (nodes + 1) + 1 grid points of one period [0, 1]."""
+    return np.concatenate([[0.0], nodes, [0.0], -nodes[::-1], [0.0]])
+
+
+def _locking_integral(foot: FloatArray, inward: FloatArray, values: FloatArray) -> FloatArray:
+    """The integral of the locking shift along ``inward`` from a pixel boundary to ``foot``.
+
+    ``values``: the error over one period (``_odd_period``). Its derivative along
+    ``inward`` is the shift of ``_locking_basis`` times the nodes.
+    """
+    ax = int(abs(inward[1]) > abs(inward[0]))
+    if abs(inward[1 - ax]) > np.sin(np.radians(_LOCK_MAX_DEG)):
+        return np.zeros(len(foot))
+    h = 1.0 / (len(values) - 1)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * h * (values[:-1] + values[1:]))])
+    phase = np.mod(foot[:, ax] + 0.5, 1.0)
+    k = np.minimum((phase / h).astype(int), len(values) - 2)
+    delta = phase - k * h
+    rise = (values[k + 1] - values[k]) / h
+    return np.asarray(cum[k] + values[k] * delta + 0.5 * rise * delta**2)
+
+
+def _monotone(nodes: FloatArray) -> FloatArray:
+    """Node values clipped so that the modelled measurement, true + E, keeps rising.
+
+    Its slope is held at ``_LOCK_MIN_GAIN`` or more: where the locking is complete the
+    measurement tells nothing about the true position, and the inversion of such a model
+    would be ill-posed (the Hessian of ``_Side.solve`` would vanish).
+    """
+    out = nodes.copy()
+    drop = (1.0 - _LOCK_MIN_GAIN) / (2 * (len(nodes) + 1))  # most E may fall per spacing
+    prev = 0.0
+    for k in range(len(out)):
+        out[k] = max(out[k], prev - drop)
+        prev = out[k]
+    return out
+
+
+@dataclass(slots=True)
+class _Side:
+    """One side's inlier edge points in the frame of their plain line fit.
+
+    A line is ``offset + slope * t`` along ``n`` (the fit's normal, turned inwards) from
+    ``c + t d``; ``t`` and ``r`` are the points' coordinates in that frame.
+    """
+
+    c: FloatArray
+    d: FloatArray
+    n: FloatArray
+    inward: FloatArray
+    t: FloatArray
+    r: FloatArray
+    offset: float = 0.0
+    slope: float = 0.0
+
+    @classmethod
+    def of(cls, pts: FloatArray, inward: FloatArray) -> _Side | None:
+        fit = _fit_line_inliers(pts)
+        if fit is None:
+            return None
+        c, d, _, keep = fit
+        n = np.array([-d[1], d[0]])
+        n = n if n @ inward >= 0 else -n
+        q = pts[keep] - c
+        return cls(c, d, n, inward, q @ d, q @ n)
+
+    def basis(self) -> tuple[FloatArray, FloatArray]:
+        """``_locking_basis`` at the feet of the points on the current line."""
+        along = self.offset + self.slope * self.t
+        foot = self.c + self.t[:, None] * self.d + along[:, None] * self.n
+        return _locking_basis(foot, self.inward)
+
+    def solve(self, locking: FloatArray) -> None:
+        """The line that, shifted by the locking error at its own feet, fits the points.
+
+        Solves the normal equations ``X^T (r - line - E(line)) = 0``. They are the gradient
+        of a convex function (``_monotone`` keeps its Hessian ``X^T (1 + E') X`` positive;
+        the integral of ``E`` is ``_locking_integral``), so Newton's method with a
+        backtracking line search on that function converges.
+        """
+        if not self.basis()[0].any():  # not modelled (too far from a pixel axis)
+            return
+        x = np.stack([np.ones_like(self.t), self.t], axis=1)
+        span = float(np.ptp(self.t)) + 1e-9
+        values = _odd_period(locking)
+        ax = int(abs(self.inward[1]) > abs(self.inward[0]))
+        scale = self.inward[ax] / self.n[ax]  # the basis is along ``inward``, the line along n
+
+        def cost(p: FloatArray) -> float:
+            along = x @ p
+            foot = self.c + self.t[:, None] * self.d + along[:, None] * self.n
+            return float(
+                np.sum(
+                    0.5 * along**2
+                    - self.r * along
+                    + scale * _locking_integral(foot, self.inward, values)
+                )
+            )
+
+        p = np.array([self.offset, self.slope])
+        for _ in range(_LOCK_STEPS):
+            self.offset, self.slope = float(p[0]), float(p[1])
+            b, db = self.basis()
+            res = self.r - x @ p - b @ locking
+            grad = -x.T @ res
+            step = np.linalg.solve((x * (1.0 + db @ locking)[:, None]).T @ x, -grad)
+            f0, alpha = cost(p), 1.0
+            while alpha > 1e-3 and cost(p + alpha * step) > f0 + 1e-4 * alpha * (grad @ step):
+                alpha *= 0.5
+            p = p + alpha * step
+            if alpha * (abs(step[0]) + abs(step[1]) * span) < _LOCK_TOL_PX:
+                break
+        self.offset, self.slope = float(p[0]), float(p[1])
+
+    def line(self) -> tuple[FloatArray, FloatArray, float]:
+        """As ``fit_line``: a point, the direction and the rms residual."""
+        d = self.d + self.slope * self.n
+        res = self.r - self.offset - self.slope * self.t
+        return self.c + self.offset * self.n, d / np.linalg.norm(d), float(np.sqrt(np.mean(res**2)))
+
+
+def _fit_sides(
+    side_pts: list[FloatArray], normals: list[FloatArray], locking: FloatArray | None
+) -> list[tuple[FloatArray, FloatArray, float]] | None:
+    """Lines of the 4 sides (as ``fit_line``), corrected for pixel locking.
+
+    Sharp edges pull the 50 % crossings towards pixel boundaries (pixel locking, as the
+    "peak locking" of particle-image velocimetry): a measured coordinate is off by a
+    periodic function of the true sub-pixel phase, by up to 0.3 px on the sharp 640x480
+    JPEGs, whose edges go from light to dark within one pixel. Along a side at an angle to
+    the pixel grid the crossings sample every phase and the error averages out, but a side
+    within a few degrees of a pixel axis crosses too few pixel rows (or columns) and its
+    line shifts and tilts: the corners of such a marker go wrong by 0.3 px. The error is
+    modelled as a function of the phase (``_locking_basis``, node values ``locking`` from
+    ``_pooled_locking``; None: no correction) and taken off the sides that cross fewer
+    than ``_LOCK_MAX_SWEEP_PX`` rows; each is the line that, shifted by the error at its
+    own feet, fits its points.
+    """
+    out = []
+    for pts, inward in zip(side_pts, normals, strict=True):
+        if locking is None or _phase_sweep(pts) >= _LOCK_MAX_SWEEP_PX:
+            fit = fit_line(pts)
+        else:
+            side = _Side.of(pts, inward)
+            if side is not None:
+                side.solve(locking)
+            fit = None if side is None else side.line()
+        if fit is None:
+            return None
+        out.append(fit)
+    return out
+
+
+def _phase_sweep(pts: FloatArray) -> float:
+    """How many pixel rows (or columns) a side's points cross, along its normal's axis."""
+    return float(np.min(np.ptp(pts, axis=0)))
+
+
+def _pooled_locking(
+    samples: list[tuple[list[FloatArray], list[FloatArray]]],
+) -> FloatArray | None:
+    """The locking error's node values, fitted to the sides of several markers together.
+
+    ``samples``: each marker's side points and inward normals. Least squares for the
+    nodes jointly with a line per side (eliminated side by side), the error taken at the
+    points' feet on the current lines; the nodes are then made monotone (``_monotone``) and
+    the lines refitted with them (``_Side.solve``), for ``_LOCK_ROUNDS`` rounds. None when
+    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``.
+    """
+    sides = [
+        side
+        for pts_list, normals in samples
+        for pts, inward in zip(pts_list, normals, strict=True)
+        if (side := _Side.of(pts, inward)) is not None
+    ]
+    m = _LOCK_NODES
+    nodes = None
+    for _ in range(_LOCK_ROUNDS):
+        ata, atb = np.zeros((m, m)), np.zeros(m)
+        for side in sides:
+            x = np.stack([np.ones_like(side.t), side.t], axis=1)
+            y = np.column_stack([side.basis()[0], side.r])
+            rest = y - x @ np.linalg.lstsq(x, y, rcond=None)[0]  # what the line cannot take
+            ata += rest[:, :m].T @ rest[:, :m]
+            atb += rest[:, :m].T @ rest[:, m]
+        if not sides or np.linalg.cond(ata) > 1e8:
+            return None
+        nodes = _monotone(np.linalg.solve(ata, atb))
+        if float(np.max(np.abs(nodes))) < _LOCK_MIN_PX:
+            return None  # too weak to take off (see _refine_ours)
+        for side in sides:
+            side.solve(nodes)
+    return nodes
 
 
 def _intersect(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -> FloatArray | None:
@@ -320,13 +606,34 @@ def _intersect(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -
 
 
 def refine_corners_by_edges(
-    gray_f: np.ndarray, corners_px: FloatArray, *, bits: int = 5, iterations: int = 2
+    gray_f: np.ndarray,
+    corners_px: FloatArray,
+    *,
+    bits: int = 5,
+    iterations: int = 2,
+    locking: FloatArray | None = None,
 ) -> FloatArray | None:
     """Refine a marker's 4 corners by fitting lines to its 4 sides (see module doc).
+
+    ``locking``: node values of the pixel-locking error (see ``_fit_sides``), e.g. from
+    ``_pooled_locking``; None: no correction.
 
     Returns the refined (4, 2) corners, or None when the sides cannot be fitted
     (too little contrast, or the result moved implausibly far).
     """
+    return _edges_fit(gray_f, corners_px, bits=bits, iterations=iterations, locking=locking)[0]
+
+
+def _edges_fit(
+    gray_f: np.ndarray,
+    corners_px: FloatArray,
+    *,
+    bits: int,
+    iterations: int = 2,
+    locking: FloatArray | None = None,
+) -> tuple[FloatArray | None, list[FloatArray], list[FloatArray]]:
+    """``refine_corners_by_edges``, and the last side points and inward normals it used."""
+    none: tuple[FloatArray | None, list[FloatArray], list[FloatArray]] = (None, [], [])
     corners = np.asarray(corners_px, dtype=np.float64).copy()
     start = corners.copy()
     # orientation: inward normal of side TL->TR is +90° from the side's direction if clockwise
@@ -341,7 +648,8 @@ def refine_corners_by_edges(
         module = float(np.min(sides)) / (bits + 2)
         reach = float(np.clip(_REACH_IN * module, 1.5, 20.0))
         reach_out = float(np.clip(_REACH_OUT * module, 1.5, 30.0))
-        lines = []
+        side_pts: list[FloatArray] = []
+        normals: list[FloatArray] = []
         for k in range(4):
             p0, p1 = corners[k], corners[(k + 1) % 4]
             u = (p1 - p0) / np.linalg.norm(p1 - p0)
@@ -356,19 +664,34 @@ def refine_corners_by_edges(
                 step_px=0.5,
                 trim=_TRIM,
             )
-            fit = fit_line(pts) if len(pts) >= 4 else None
-            if fit is None:
-                return None
-            lines.append(fit)
-        new = []
-        for k in range(4):
-            c1, d1, _ = lines[(k - 1) % 4]
-            c2, d2, _ = lines[k]
-            p = _intersect(c1, d1, c2, d2)
-            if p is None:
-                return None
-            new.append(p)
-        corners = np.array(new)
+            if len(pts) < 4:
+                return none
+            side_pts.append(pts)
+            normals.append(inward)
+        lines = _fit_sides(side_pts, normals, locking)
+        if lines is None:
+            return none
+        new = _corners_of(lines, start)
+        if new is None:
+            return none
+        corners = np.asarray(new, dtype=np.float64)
+    return corners, side_pts, normals
+
+
+def _corners_of(
+    lines: list[tuple[FloatArray, FloatArray, float]], start: FloatArray
+) -> FloatArray | None:
+    """The corners where adjacent sides meet; None if one moved implausibly far from
+    ``start`` (the detector's corners)."""
+    new = []
+    for k in range(4):
+        c1, d1 = lines[(k - 1) % 4][:2]
+        c2, d2 = lines[k][:2]
+        p = _intersect(c1, d1, c2, d2)
+        if p is None:
+            return None
+        new.append(p)
+    corners = np.array(new)
     side = float(np.mean(np.linalg.norm(np.roll(start, -1, axis=0) - start, axis=1)))
     if np.max(np.linalg.norm(corners - start, axis=1)) > max(2.0, 0.15 * side):
         return None
