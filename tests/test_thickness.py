@@ -7,12 +7,14 @@ Each photo carries the EXIF focal length a phone writes (``phone_exif``).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
 import photoruler
 from conftest import match, rendered
 from photoruler.synth import phone_exif
+from photoruler.thickness import _MIN_SUPPORT, _best_wall, estimate_thickness
 from photoruler.types import LoadedImage
 
 SEEDS = (1002, 1008, 1009, 1011)
@@ -47,9 +49,13 @@ def test_object_height_recovers_the_footprint(seed):
         assert o.width_mm == pytest.approx(t.width_mm, rel=0.02, abs=0.3)
 
 
+# other seeds than the benchmark's (1000-1019), on which the detector was tuned
+FLAG_SEEDS = tuple(range(20000, 20008))
+
+
 def test_likely_thick_fires_on_thick_objects_with_their_height():
     hits, thick = 0, 0
-    for seed in SEEDS:
+    for seed in FLAG_SEEDS:
         photo, truth, scene = _photo(seed)
         m = _measure(photo, scene)
         for t, o, _ in match([t for t in truth.objects if not t.touches_border], m.objects):
@@ -58,14 +64,23 @@ def test_likely_thick_fires_on_thick_objects_with_their_height():
             thick += 1
             if "likely_thick" in o.flags:
                 hits += 1
-                assert o.estimated_height_mm == pytest.approx(t.height_mm, rel=0.1, abs=1.0)
+                assert o.estimated_height_mm == pytest.approx(t.height_mm, rel=0.1)
                 assert any(f"--object-height {o.id}:" in w for w in m.warnings)
-    assert thick >= 10
-    assert hits >= 0.6 * thick
+    # 14 of 15 (the miss: its outline covers only the wall), heights within 4 %
+    assert thick >= 14
+    assert hits >= 0.8 * thick
 
 
 @pytest.mark.parametrize(
-    ("seed", "category"), [(1000, "flat"), (1003, "tilt_mid"), (1001, "clutter")]
+    ("seed", "category"),
+    [
+        (1000, "flat"),
+        (1003, "tilt_mid"),
+        (1001, "clutter"),
+        (10002, "shadows"),
+        (10004, "light_grey"),
+        (10005, "tilt_steep"),
+    ],
 )
 def test_flat_objects_are_not_called_thick(seed, category):
     photo, _truth, scene = _photo(seed, category)
@@ -73,6 +88,75 @@ def test_flat_objects_are_not_called_thick(seed, category):
     assert m.objects
     assert not [o.id for o in m.objects if "likely_thick" in o.flags]
     assert all(o.estimated_height_mm is None for o in m.objects)
+
+
+def _with_border(image: np.ndarray, plane, obj, width_mm: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """``image`` with a dark border ``width_mm`` wide printed inside ``obj``'s outline."""
+    res_mm = 0.05
+    lo = obj.contour_mm.min(axis=0) - 1.0
+    shape = tuple(np.ceil((obj.contour_mm.max(axis=0) + 1.0 - lo) / res_mm).astype(int)[::-1])
+    grid = np.zeros(shape, np.uint8)
+    poly = np.round((obj.contour_mm - lo) / res_mm * 16).astype(np.int32)
+    cv2.fillPoly(grid, [poly], 1, cv2.LINE_8, shift=4)
+    depth_mm = cv2.distanceTransform(grid, cv2.DIST_L2, 5) * res_mm
+    x0, y0 = np.maximum(np.floor(obj.contour_px.min(axis=0)).astype(int) - 2, 0)
+    x1, y1 = np.ceil(obj.contour_px.max(axis=0)).astype(int) + 2
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    ij = np.round((plane.to_plane(np.column_stack([xs.ravel(), ys.ravel()])) - lo) / res_mm)
+    ij = np.clip(ij.astype(int), 0, np.array(shape[::-1]) - 1)
+    band = depth_mm[ij[:, 1], ij[:, 0]].reshape(ys.shape)
+    band = (band > 0) & (band < width_mm)
+    out = image.copy()
+    out[y0:y1, x0:x1][band] = (out[y0:y1, x0:x1][band] * 0.55).astype(np.uint8)
+    return cv2.GaussianBlur(out, (0, 0), 0.7)
+
+
+@pytest.mark.parametrize("seed", [1000, 1005])
+@pytest.mark.parametrize("width_mm", [2.0, 3.0])
+def test_a_printed_border_is_not_a_wall(seed, width_mm):
+    # a border along the outline makes the near side look like a wall of some height (the
+    # border's inner edge is parallel to the outline, as a wall's top edge would be); its
+    # repeat on the far side gives it away
+    photo, _truth, scene = _photo(seed, "flat")
+    m = _measure(photo, scene)
+    assert m.objects
+    for o in m.objects:
+        printed = _with_border(np.asarray(photo.pixels), m.plane, o, width_mm)
+        assert estimate_thickness(printed, m.plane, o).height_mm is None
+
+
+def _steps_for(d_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_best_wall``'s input for band widths ``d_mm`` ``(n, K)``, all of them strong steps."""
+    order = np.tile(np.arange(d_mm.shape[1]), (len(d_mm), 1))
+    return order, np.ones(d_mm.shape), d_mm
+
+
+def test_best_wall_reads_the_height_that_the_pinhole_law_explains():
+    rng = np.random.default_rng(0)
+    n, big_h, h = 40, 500.0, 20.0
+    dist = np.linspace(180.0, 260.0, n)  # the near side's distances from the camera's foot
+    d = np.column_stack([h * dist / (big_h - h), rng.uniform(0.5, 25.0, (n, 2))])
+    wall = _best_wall(*_steps_for(d), dist, big_h, 0.3, np.full(n, 30.0))
+    assert wall is not None
+    assert wall.height_mm == pytest.approx(h, rel=0.01)
+    assert wall.support > 0.9
+    assert len(wall.rays) == n
+
+
+@pytest.mark.parametrize("steps_per_ray", [3, 8])
+def test_best_wall_sees_no_wall_in_scattered_steps(steps_per_ray):
+    # texture: steps anywhere. With many per ray, some height meets most rays by chance (a
+    # plain share of agreeing rays would call a wall); the support beyond chance stays low
+    n, big_h = 40, 500.0
+    dist = np.linspace(180.0, 260.0, n)
+    shares = []
+    for seed in range(10):
+        d = np.random.default_rng(seed).uniform(0.5, 25.0, (n, steps_per_ray))
+        wall = _best_wall(*_steps_for(d), dist, big_h, 0.3, np.full(n, 30.0))
+        assert wall is None or wall.support < _MIN_SUPPORT
+        shares.append(0.0 if wall is None else len(wall.rays) / n)
+    if steps_per_ray == 8:
+        assert max(shares) > _MIN_SUPPORT
 
 
 def test_height_above_the_camera_is_refused():

@@ -5,10 +5,23 @@ Convention: image points (x, y) in pixels, integer = pixel centre; plane points 
 Seen from a camera centre C at height H, a prism's top face appears on the plane magnified
 about the camera's foot point c by k = H / (H - h). On the side of the outline that faces
 the camera, the outline is the bottom edge q, and the top face's edge shows further along
-the ray from c through q, at c + k (q - c): a wall band of width (k - 1) |q - c| on the
-plane. Where such an inner edge runs along the near side at the distance that one height
-explains, the object is thick; the height follows from k. A flat object has no such edge
-(its print or texture does not follow the law).
+the ray from c through q, at c + k (q - c): a wall band of width d = (k - 1) |q - c| on the
+plane, so h = H d / (|q - c| + d).
+
+Each ray from the near side is sampled into the object; its steps (local maxima of the
+gradient on any colour channel, parted from the outline's own edge by a dip) are the places
+where a wall's top may be. A height predicts the band's width on every ray at once; its
+support is the share of rays with a step there, less the share that steps scattered at
+random would give (a textured top has many). A wall is called where
+
+* that support beyond chance is high (one height explains most rays),
+* the band is wide enough to be told from the outline's edge blur (and measured to ~10 %),
+* the supporting steps all change brightness the same way (one wall below one top), and
+* the far side shows no band of the same depth with the same contrast: a printed border or
+  a stripe along the outline shows all round, a wall only on the side facing the camera.
+
+A flat object's print or texture rarely passes all four. Where the wall is too narrow, or
+the outline covers only part of the object, no height is given.
 """
 
 from __future__ import annotations
@@ -22,11 +35,19 @@ from .types import FloatArray, ObjectMeasurement, Plane
 
 MIN_HEIGHT_MM = 3.0
 _STEP_SCORE = 0.25  # a step climbs at least this share of the profile's range (not a ripple)
-_NOISE_LEVELS = 6.0
-_EDGE_MARGIN_PX = 3.0
-_AGREE = 0.1  # rays whose height is within this fraction (+ 1 mm) of the median agree
-_MIN_SUPPORT = 0.7  # share of the near-side rays that must agree  # the outline's edge blur: profiles stop this far inside it  # grey levels added to a profile's range: steps in flat areas are noise
+_NOISE_LEVELS = 6.0  # grey levels added to a profile's range: steps in flat areas are noise
+_EDGE_MARGIN_PX = 3.0  # the outline's edge blur: a ray has left the object this far inside it
+_OUTSIDE_PX = 2.0  # profiles start this far outside the outline, to find its edge on them
+_VALLEY = 0.5  # a wall step is parted from the outline's edge by a dip below this share of it
+_MIN_WALL_PX = 4.0  # a narrower band is lost in the edge's blur and reads several % wide
+_MAX_WALL = 0.15  # the band spans at most this share of the foot distance (h <= 13 % of H)
+_PEAKS = 3  # the strongest steps of each ray that may be the wall's top
+_AGREE = 0.1  # a step agrees with a height within this share of the band width it predicts,
+_AGREE_PX = 1.0  # or within this many pixels, whichever is more
+_MIN_SUPPORT = 0.6  # share of the near-side rays that must agree, beyond chance
+_SAME_WAY = 0.9  # share of the agreeing steps that must change brightness the same way
 _ECHO = 0.5  # the far side's band shows this share of the near wall's contrast: a printed border
+_ECHO_PX = 4.0  # the echo compares bands this wide either side of the wall's depth
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,7 +56,17 @@ class Thickness:
 
     object_id: int
     height_mm: float | None  # estimated height, None when no consistent wall was seen
-    support: float  # fraction of the near-side points that agree
+    support: float  # share of the near-side rays that agree on it, beyond chance
+
+
+@dataclass(frozen=True, slots=True)
+class _Wall:
+    """The best-supported height on the near side's rays, and the steps that support it."""
+
+    height_mm: float
+    support: float  # share of rays agreeing, beyond chance (1 = all, 0 = as if at random)
+    rays: np.ndarray  # (m,) the agreeing rays
+    steps: np.ndarray  # (m,) their agreeing step's sample index
 
 
 def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
@@ -97,47 +128,149 @@ def _within(
     return np.where(left[..., None], fill, prof), first, last
 
 
-def _steps(prof: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Strongest step of each profile ``(n, T, C)`` beyond its sample ``start[i]``, over channels.
+def _gradients(prof: np.ndarray) -> np.ndarray:
+    """Smoothed signed gradient along each profile ``(n, T, C)``, per channel: ``(C, n, T)``.
 
-    Returns (index of the step, its score, the channel): the score is the smoothed gradient
-    against the profile's own range inside the object (beyond its outline edge), so a dark
-    wall below a black top counts as much as a grey one below a white top.
+    In float32: these arrays are the bulk of the work.
     """
-    n, _, nc = prof.shape
-    best_j = np.zeros(n, dtype=int)
-    best_s = np.full(n, -1.0)
-    best_c = np.zeros(n, dtype=int)
-    for c in range(nc):
+    out = []
+    for c in range(prof.shape[2]):
         sm = cv2.GaussianBlur(
             np.ascontiguousarray(prof[:, :, c], dtype=np.float32), (0, 0), sigmaX=1.5, sigmaY=0.01
-        ).astype(np.float64)
-        g = np.abs(np.gradient(sm, axis=1))
-        cols = np.arange(g.shape[1])[None, :]
-        g[cols <= start[:, None]] = 0
-        j = np.argmax(g, axis=1)
-        s0 = np.minimum(start, g.shape[1] - 2)
-        inner = 0.5 * (prof[np.arange(n), s0, c] + prof[np.arange(n), s0 + 1, c])
-        rng = np.abs(prof[:, -3:, c].mean(axis=1) - inner)
-        score = g[np.arange(n), j] * 4.0 / (rng + _NOISE_LEVELS)
-        better = score > best_s
-        best_j = np.where(better, j, best_j)
-        best_s = np.where(better, score, best_s)
-        best_c = np.where(better, c, best_c)
-    return best_j, best_s, best_c
+        )
+        out.append(np.gradient(sm, axis=1))
+    return np.stack(out)
+
+
+def _step_scores(
+    prof: np.ndarray, grad: np.ndarray, first: np.ndarray, last: np.ndarray, edge_at: slice
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Score ``(n, T)`` of a wall/top step at each sample of each profile (0: none there).
+
+    A step is a local maximum of a channel's gradient, past the outline's own edge (the
+    strongest gradient within ``edge_at``) and parted from it by a dip below ``_VALLEY`` of
+    the step, short of where the profile leaves the object (``last``). Its score is the
+    gradient against the channel's range inside the object (from ``first`` to the end), so a
+    dark wall below a black top counts as much as a grey one below a white top; the best
+    channel's score is kept. Returns (score, its channel ``(n, T)``, the edge's sample ``(n,)``).
+    """
+    n, nt, _ = prof.shape
+    mag = np.abs(grad)
+    cols = np.arange(nt)
+    edge = edge_at.start + np.argmax(mag[:, :, edge_at].max(axis=0), axis=1)
+    past_edge = cols[None, :] > edge[:, None]
+    # the lowest gradient from the outline's edge up to each sample
+    low = np.where(past_edge, mag, mag.dtype.type(np.inf))
+    np.minimum.accumulate(low, axis=2, out=low)
+    mid = mag[..., 1:-1]
+    peak = np.zeros(mag.shape, dtype=bool)
+    peak[..., 1:-1] = (
+        (mid >= mag[..., :-2]) & (mid > mag[..., 2:]) & (low[..., :-2] < _VALLEY * mid)
+    )
+    peak &= past_edge & (cols[None, :] < last[:, None] - 2)
+    rows = np.arange(n)
+    s0 = np.minimum(first, nt - 2)
+    inner = 0.5 * (prof[rows, s0] + prof[rows, s0 + 1])  # (n, C)
+    rng = np.abs(prof[:, -3:].mean(axis=1) - inner)
+    gain = (4.0 / (rng.T + _NOISE_LEVELS)).astype(mag.dtype)
+    score = np.where(peak, mag * gain[:, :, None], mag.dtype.type(0.0))
+    chan = np.argmax(score, axis=0)
+    return np.take_along_axis(score, chan[None], axis=0)[0], chan, edge
+
+
+def _peak_offset(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Sub-sample offset (-0.5..0.5) of peaks from three samples around each (a parabola)."""
+    curv = left - 2.0 * mid + right
+    safe = np.where(curv < -1e-9, curv, -1.0)
+    return np.where(curv < -1e-9, np.clip(0.5 * (left - right) / safe, -0.5, 0.5), 0.0)
+
+
+def _strongest_steps(
+    score: np.ndarray, chan: np.ndarray, mag: np.ndarray, edge: np.ndarray, step_mm: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each ray's ``_PEAKS`` strongest steps: (samples, scores, band widths in mm), ``(n, K)``.
+
+    A band's width runs from the outline's edge to the step, both to a fraction of a sample
+    (``mag`` ``(C, n, T)`` is the gradient's magnitude per channel).
+    """
+    n, nt = score.shape
+    k = min(_PEAKS, nt)
+    top = np.argpartition(-score, k - 1, axis=1)[:, :k]
+    val = np.take_along_axis(score, top, axis=1)
+    by = np.argsort(-val, axis=1)
+    order = np.take_along_axis(top, by, axis=1)
+    val = np.take_along_axis(val, by, axis=1)
+    rows = np.arange(n)[:, None]
+    j = np.clip(order, 1, nt - 2)
+    c = chan[rows, j]
+    at = order + _peak_offset(mag[c, rows, j - 1], mag[c, rows, j], mag[c, rows, j + 1])
+    e = np.clip(edge, 1, nt - 2)
+    r = np.arange(n)
+    at_e = e + _peak_offset(*(mag[:, r, e + o].max(axis=0) for o in (-1, 0, 1)))
+    return order, val, (at - at_e[:, None]) * step_mm
+
+
+def _best_wall(
+    order: np.ndarray,
+    val: np.ndarray,
+    d_mm: np.ndarray,
+    dist: FloatArray,
+    big_h: float,
+    tol_mm: float,
+    span_mm: FloatArray,
+) -> _Wall | None:
+    """The height that most rays' steps agree on, beyond what chance would give.
+
+    ``order``, ``val``, ``d_mm`` ``(n, K)``: each ray's strongest steps (see
+    ``_strongest_steps``); ``dist`` each ray's distance from the camera's foot, ``big_h``
+    the camera's height, ``tol_mm`` the least tolerance on a band's width, ``span_mm`` how
+    far each ray was searched.
+    """
+    found = val > _STEP_SCORE
+    d = np.where(found, d_mm, np.nan)
+    heights = big_h * d / (dist[:, None] + d)
+    cand = heights[found]
+    cand = cand[cand >= MIN_HEIGHT_MM]
+    if len(cand) == 0:
+        return None
+    pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])  # (M, n) predicted widths
+    tol = np.maximum(_AGREE * pred, tol_mm)
+    hit = np.abs(d[None, :, :] - pred[:, :, None]) <= tol[:, :, None]  # (M, n, K)
+    share = hit.any(axis=2).mean(axis=1)
+    # a ray's steps strewn evenly over its search would meet a window of 2 tol this often
+    span = np.maximum(span_mm, 1e-6)
+    chance = np.minimum(1.0, found.sum(axis=1)[None, :] * 2.0 * tol / span[None, :]).mean(axis=1)
+    support = (share - chance) / np.maximum(1.0 - chance, 1e-6)
+    strength = np.where(hit, val[None], 0.0).sum(axis=(1, 2)) / (val.size * val.max())
+    b = int(np.argmax(support + 1e-3 * strength))  # ties: the stronger steps
+    rays = np.nonzero(hit[b].any(axis=1))[0]
+    k = np.argmax(hit[b][rays], axis=1)  # the strongest agreeing step of each ray
+    return _Wall(
+        height_mm=float(np.median(heights[rays, k])),
+        support=float(support[b]),
+        rays=rays,
+        steps=order[rays, k],
+    )
 
 
 def _band_contrast(
-    prof: np.ndarray, t: FloatArray, d: FloatArray, ch: np.ndarray, start: np.ndarray
+    prof: np.ndarray, t: FloatArray, d: FloatArray, ch: np.ndarray, start: np.ndarray, w: float
 ) -> float:
-    """Median over profiles of (level in the band [start, d)) - (level in [d, 2 d)), per channel."""
-    out = []
-    for i in range(len(prof)):
-        a = (np.arange(len(t)) >= start[i]) & (t < d[i])
-        b = (t >= d[i]) & (t < 2.0 * d[i])
-        if a.sum() >= 2 and b.sum() >= 2:
-            out.append(prof[i, a, ch[i]].mean() - prof[i, b, ch[i]].mean())
-    return float(np.median(out)) if out else 0.0
+    """Median over profiles of level in [d - w, d) minus level in [d, d + w), in channel ``ch``.
+
+    Only samples from ``start`` on count (past the outline's edge).
+    """
+    m, nt = prof.shape[:2]
+    wi = np.minimum(d, w)[:, None]
+    near = (np.arange(nt)[None, :] >= start[:, None]) & (t < d[:, None]) & (t >= d[:, None] - wi)
+    far = (t >= d[:, None]) & (t < d[:, None] + wi)
+    v = prof[np.arange(m)[:, None], np.arange(nt)[None, :], ch[:, None]]
+    n_near, n_far = near.sum(axis=1), far.sum(axis=1)
+    ok = (n_near >= 2) & (n_far >= 2)
+    if not ok.any():
+        return 0.0
+    diff = (v * near).sum(axis=1)[ok] / n_near[ok] - (v * far).sum(axis=1)[ok] / n_far[ok]
+    return float(np.median(diff))
 
 
 def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -> Thickness:
@@ -162,39 +295,43 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     idx = np.nonzero(facing)[0][:: max(1, int(np.sum(facing)) // 60)]
     if len(idx) < 6:
         return Thickness(obj.id, None, 0.0)
-    # each profile runs through the object along the ray, up to short of its far side
+    # each profile runs from just outside the outline through the object along the ray, up
+    # to short of its far side
     chord = ((q[None, :, :] - q[idx, None, :]) * u[idx, None, :]).sum(axis=2).max(axis=1)
-    reach = float(min(np.max(np.minimum(0.9 * chord, 0.15 * dist[idx])), 120.0)) + 1.0
-    step = max(0.1, plane.mm_per_px * 0.5)
-    t = np.arange(0.0, reach, step)
+    reach = float(min(np.max(np.minimum(0.9 * chord, _MAX_WALL * dist[idx])), 120.0)) + 1.0
+    mm_per_px = plane.mm_per_px
+    step = max(0.1, mm_per_px * 0.5)
+    pre = int(np.ceil(_OUTSIDE_PX * mm_per_px / step))  # samples outside the outline
+    t = np.arange(-pre, int(reach / step)) * step
     pts_mm = q[idx, None, :] + t[None, :, None] * u[idx, None, :]
     pts_px = plane.to_image(pts_mm.reshape(-1, 2)).reshape(len(idx), len(t), 2)
     prof = _sample(gray, pts_px)
-    start = max(2, round(4 * plane.mm_per_px / step))  # past the outline's own edge
-    # a wall from a height of at most ~13 % of the camera's, and only while the ray is still
-    # inside the outline (short of its edge's blur): a ray leaving through a side must not
-    # read that side's edge as a wall's top
-    limit = 0.15 * dist[idx]
+    start = pre + max(2, round(4 * mm_per_px / step))  # past the outline's own edge
+    # only while the ray is still inside the outline (short of its edge's blur): a ray
+    # leaving through a side must not read that side's edge as a wall's top
+    limit = _MAX_WALL * dist[idx]
     prof_lim, first, last = _within(prof, obj.contour_px, pts_px, t <= limit[:, None], start)
-    j, score, ch = _steps(prof_lim, first)
-    strong = (score > _STEP_SCORE) & (j > first) & (j < last - 2)
-    d = t[j]
-    k = 1.0 + d / np.maximum(dist[idx], 1e-9)
-    h = big_h * (k - 1.0) / k
-    h = h[strong]
-    if len(h) < 0.5 * len(idx) or len(h) < 4:
-        return Thickness(obj.id, None, float(len(h)) / len(idx))
-    med = float(np.median(h))
-    # a wall's rays all tell the same height (to a few %): texture or print steps do not
-    agree = float(np.mean(np.abs(h - med) < _AGREE * med + 1.0)) * len(h) / len(idx)
-    if med < MIN_HEIGHT_MM or agree < _MIN_SUPPORT:
-        return Thickness(obj.id, None, agree)
+    grad = _gradients(prof_lim)
+    score, chan, edge = _step_scores(prof_lim, grad, first, last, slice(0, 2 * pre + 1))
+    score[:, t < _MIN_WALL_PX * mm_per_px] = 0.0  # too narrow a band to tell or measure
+    order, val, d_mm = _strongest_steps(score, chan, np.abs(grad), edge, step)
+    wall = _best_wall(order, val, d_mm, dist[idx], big_h, _AGREE_PX * mm_per_px, t[last])
+    if wall is None:
+        return Thickness(obj.id, None, 0.0)
+    if wall.height_mm < MIN_HEIGHT_MM or wall.support < _MIN_SUPPORT:
+        return Thickness(obj.id, None, wall.support)
+    # one wall below one top: every supporting step changes brightness the same way
+    rise = grad.sum(axis=0)[wall.rays, wall.steps]
+    if max(np.mean(rise > 0), np.mean(rise < 0)) < _SAME_WAY:
+        return Thickness(obj.id, None, wall.support)
     # A printed border (or a stripe along the outline) shows all round at the same depth; a
     # wall only on the side facing the camera: behind the far side's outline lies the top face
-    # itself. So the far side's band as deep as the near wall must not repeat the wall's
-    # contrast against what lies beyond it.
-    d_med = float(np.median(d[strong]))
-    near_c = _band_contrast(prof_lim[strong], t, d[strong], ch[strong], first[strong])
+    # itself. So the far side's edge as deep as the near wall (across the outline: the rays
+    # cross the near side aslant) must not repeat the wall's contrast.
+    d = t[wall.steps]
+    ch = chan[wall.rays, wall.steps]
+    w = _ECHO_PX * mm_per_px
+    near_c = _band_contrast(prof_lim[wall.rays], t, d, ch, np.full(len(d), pre + 1), w)
     back = np.nonzero(np.einsum("ij,ij->i", normal, u) > 0.7)[0]
     back = back[:: max(1, len(back) // 60)]
     if len(back) >= 6 and abs(near_c) > 0:
@@ -205,8 +342,10 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
         prof_b, first_b, _ = _within(
             prof_b, obj.contour_px, px_b, np.ones((1, len(t)), bool), start
         )
-        ch_b = np.full(len(back), int(np.bincount(ch[strong]).argmax()))
-        far_c = _band_contrast(prof_b, t, np.full(len(back), d_med), ch_b, first_b)
+        ch_b = np.full(len(back), int(np.bincount(ch).argmax()))
+        aslant = np.einsum("ij,ij->i", normal[idx], -u[idx])[wall.rays]
+        d_b = np.full(len(back), float(np.median(d * aslant)))
+        far_c = _band_contrast(prof_b, t, d_b, ch_b, first_b, w)
         if far_c * near_c > 0 and abs(far_c) > _ECHO * abs(near_c):
-            return Thickness(obj.id, None, agree)
-    return Thickness(obj.id, med, agree)
+            return Thickness(obj.id, None, wall.support)
+    return Thickness(obj.id, wall.height_mm, wall.support)
