@@ -141,10 +141,6 @@ def test_uncertainty_is_reported_and_plausible():
         assert 0.005 < o.sigma_mm.width_mm < 2.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limitation: a light stripe of the object's own texture along its outline reads as paper",
-)
 def test_light_stripe_touching_the_outline():
     image, truth, _ = rendered(1001, "shadows", SIZE)
     _check(truth, _measure(image, truth), rel=0.02, abs_mm=0.3)

@@ -8,7 +8,15 @@ Method (see the README's "How it works"):
    strength is its *relative* contrast, the same in bright and dim parts of the sheet.
 2. Canny with hysteresis on the strongest channel's gradient. Object edges are steps, only
    as wide as the lens blur; a soft shadow's penumbra spreads the same darkening over
-   millimetres, so its gradient stays far below the thresholds and it never becomes an edge.
+   millimetres. A dark contact shadow can still pass the thresholds, and hysteresis then traces
+   its rim from the object's corners: the band between rim and object would read as object.
+   So an edge pixel whose gradient hardly exceeds the gradient averaged over a box a few
+   pixels wide is soft; a run of them with the paper on its bright side and a narrow band on
+   its dark side is a shadow's rim and is dropped (and put back if that lets the paper flood
+   a wide region: a light object whose own outline fades against its shadow).
+   Where print meets an outline, the stronger print edge wins the non-maximum suppression and
+   the outline stays open: loose chain ends facing each other across a gap that lies on a sharp
+   step all the way are joined.
 3. The regions between edges are labelled; the ones around the reference marker's white
    quiet zone are paper, and a smooth illumination model fitted to them classifies every
    other region as paper (a region cut off by an object) or not. Shadows sit inside paper
@@ -16,15 +24,19 @@ Method (see the README's "How it works"):
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
    the markers; specks are dropped by a minimum area in mm² on the plane.
 5. Each object's outline is refined at full resolution: along the outline's normal, the
-   outermost 50 % crossing between the paper level and the object level, sub-pixel.
+   outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
+   points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
+   low-contrast edge) are dropped and filled from the neighbours.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .types import FloatArray, ObjectRegion, Plane, apply_homography
 
@@ -33,13 +45,34 @@ CANNY_LOW = 0.07
 MIN_OUTLINE_EDGE = 0.75 * CANNY_HIGH  # median edge strength along a real object's outline
 PAPER_TOLERANCE = 0.065  # max |log colour - paper model| of a region that is still paper
 _LOG_OFFSET = 4.0
+_RIDGE = 1e-9  # keeps the paper model's normal equations regular (terms are O(1))
 OFFSET_SMOOTH_POINTS = 1.5  # sigma of the outline smoothing, in points (~1 working px apart)
 _PROFILE_INTERP = cv2.INTER_LINEAR
 _GAP = 5  # px: edge gaps this wide are closed before the regions are labelled
+LINK_GAP_PX = 14.0  # working px: loose chain ends this close may be joined by a line
+LINK_MIN_STEP_FRACTION = 0.9  # of the points on such a line that must lie on a sharp step
 _NEAR = 4  # points: a corner within this many points keeps its shape (no shrink correction)
 _FAR = 10  # points: straight stretches this far from any corner are smoothed harder
+# refined points further out than this (working px) from the median of their +-WILD_HALF_POINTS
+# neighbours are wild (a corner rounded by the coarse mask stands out less than a pixel)
+WILD_OFFSET_WORKING_PX = 1.5
+WILD_HALF_POINTS = 5
 _ROWAVG = True  # average neighbouring profiles before looking for the edge
 _PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
+# A soft shadow's penumbra (millimetres wide) keeps its gradient when it is averaged over a
+# box this wide (working px); a step blurred by the lens (~1 px) keeps under half of it.
+SOFT_BOX_PX = 9
+# An edge pixel is a step when its fine-scale gradient exceeds the box-averaged one by this
+# much (Sobel-of-log units). The excess, unlike the ratio, is blind to a smooth ramp added to
+# the step (an object's edge at the foot of its own shadow, shading beside its outline).
+SOFT_EXCESS = 0.5 * CANNY_LOW
+# a contact shadow's band between its soft rim and the object: its offset (1-3 mm, more for
+# a taller object) plus the penumbra; regions at most this half-width (mm on the plane) qualify
+SHADOW_BAND_HALF_WIDTH_MM = 3.0
+PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft run are read
+RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
+PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
+SOFT_MIN_RUN_PX = 8  # soft runs shorter than this (working px) stay: an outline must not open
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,8 +89,11 @@ def _log_image(img: np.ndarray) -> np.ndarray:
     return np.log(img.astype(np.float32) + _LOG_OFFSET)
 
 
-def _gradients(logimg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """dx, dy (int16, x1000) of the channel with the largest gradient, and that magnitude."""
+def _gradients(
+    logimg: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """dx, dy (int16, x1000) of the channel with the largest gradient, that magnitude, and
+    the float gradients themselves."""
     sm = cv2.GaussianBlur(logimg, (0, 0), 1.0)
     gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3)
@@ -72,7 +108,231 @@ def _gradients(logimg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         gx, gy, mag2 = best_x, best_y, best
     dx = np.clip(gx * 1000.0, -32767, 32767).astype(np.int16)
     dy = np.clip(gy * 1000.0, -32767, 32767).astype(np.int16)
-    return dx, dy, np.sqrt(mag2)
+    return dx, dy, np.sqrt(mag2), gx, gy
+
+
+def _soft_edges(
+    edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray, where: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The runs of edge pixels that are soft ramps (a penumbra), not blurred steps, as labels
+    (0: none), and the mask of all pixels on a sharp, strong step (for bridging gaps).
+
+    The gradient averaged over a box of ``SOFT_BOX_PX`` (the gradient at a coarser scale) keeps
+    nearly all of a ramp's fine-scale gradient when the ramp is wider than the box, but only a
+    fraction of a step's, whose gradient is concentrated within the lens blur. Only edge
+    pixels inside ``where`` are judged.
+    """
+    bx = cv2.blur(gx, (SOFT_BOX_PX, SOFT_BOX_PX))
+    by = cv2.blur(gy, (SOFT_BOX_PX, SOFT_BOX_PX))
+    excess = mag - cv2.magnitude(bx, by)
+    sharp = (mag >= CANNY_HIGH) & (excess >= SOFT_EXCESS)
+    runs = np.zeros(edges.shape, np.int32)
+    ys, xs = np.nonzero((edges > 0) & where)
+    soft = excess[ys, xs] < SOFT_EXCESS
+    ys, xs = ys[soft], xs[soft]
+    if len(xs) == 0:
+        return runs, sharp
+    # a penumbra is soft all along; a few soft pixels in a chain are noise or a corner. Runs
+    # are counted with their neighbours a pixel apart (noise breaks a penumbra's run), on the
+    # soft pixels' bounding box only
+    y0, x0 = max(0, int(ys.min()) - 2), max(0, int(xs.min()) - 2)
+    sub = np.zeros((int(ys.max()) + 3 - y0, int(xs.max()) + 3 - x0), np.uint8)
+    sy, sx = ys - y0, xs - x0
+    sub[sy, sx] = 1
+    n, lab = cv2.connectedComponents(cv2.dilate(sub, np.ones((3, 3), np.uint8)), connectivity=8)
+    run_id = lab[sy, sx]
+    long_run = np.bincount(run_id, minlength=n) >= SOFT_MIN_RUN_PX
+    long_run[0] = False
+    keep = long_run[run_id]
+    runs[ys[keep], xs[keep]] = run_id[keep]
+    return runs, sharp
+
+
+def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Label the regions between the edges: (count, labels, stats, edge band)."""
+    # close small gaps in the edge chains (an object's outline must not leak into the paper
+    # where its contrast dips for a few pixels), then give the lines some width
+    closed = cv2.morphologyEx(
+        edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP))
+    )
+    band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
+        (band == 0).astype(np.uint8), connectivity=4
+    )
+    return n_lab, labels, stats, band
+
+
+def _penumbra_runs(
+    runs: np.ndarray,
+    labels: np.ndarray,
+    band: np.ndarray,
+    paper_side: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    mag: np.ndarray,
+    band_half_width_px: float,
+) -> np.ndarray:
+    """Mask of the soft runs that are the outer rim of a contact shadow.
+
+    Such a rim has the paper (``paper_side``: per region) on its bright side and, on its dark
+    side, the band it encloses with the object's outline: no wider than the shadow's offset
+    plus its penumbra, often so narrow that the two edges' bands merge. The rim must go, or the band reads as part of the
+    object. Other soft runs stay: shading inside an object (its regions keep a light patch at
+    the outline from flooding the whole object) and a light object's outline against its own
+    shadow, where the contrast fades (removing it would open the object to the paper).
+    """
+    ys, xs = np.nonzero(runs)
+    if len(xs) == 0:
+        return np.zeros(runs.shape, bool)
+    n_lab = int(labels.max()) + 1
+    narrow = ~_wide_regions(labels, band, n_lab, band_half_width_px)
+    narrow[0] = True  # another edge's band right beside the run
+    h, w = runs.shape
+    nx = gx[ys, xs] / np.maximum(mag[ys, xs], 1e-9)  # towards the brighter side
+    ny = gy[ys, xs] / np.maximum(mag[ys, xs], 1e-9)
+
+    def side(d: float) -> tuple[np.ndarray, np.ndarray]:
+        sx = np.clip(np.round(xs + d * nx).astype(int), 0, w - 1)
+        sy = np.clip(np.round(ys + d * ny).astype(int), 0, h - 1)
+        return sy, sx
+
+    bright = side(PENUMBRA_SIDE_PX)
+    dark = side(-PENUMBRA_SIDE_PX)
+    # beyond the rim, a narrow band or the paper itself (where the band is open already)
+    rim_px = paper_side[labels[bright]] & (narrow | paper_side)[labels[dark]]
+    run_id = runs[ys, xs]
+    votes = np.bincount(run_id, weights=rim_px.astype(np.float64))
+    total = np.bincount(run_id).astype(np.float64)
+    rim = votes >= PENUMBRA_RIM_FRACTION * np.maximum(total, 1)
+    rim[0] = False
+    return np.asarray(rim[runs])
+
+
+def _region_means(labels: np.ndarray, diff: np.ndarray, n_lab: int) -> np.ndarray:
+    """(n_lab, channels) mean of ``diff`` per region, from every other pixel each way."""
+    lab_flat = labels[::2, ::2].ravel()
+    resid = diff[::2, ::2].reshape(-1, diff.shape[2])
+    counts = np.bincount(lab_flat, minlength=n_lab).astype(np.float64)
+    counts[counts == 0] = 1
+    return np.stack(
+        [
+            np.bincount(lab_flat, weights=resid[:, c], minlength=n_lab) / counts
+            for c in range(resid.shape[1])
+        ],
+        axis=1,
+    )
+
+
+def _wide_regions(labels: np.ndarray, band: np.ndarray, n_lab: int, half_px: float) -> np.ndarray:
+    """Per region: does it hold a disc of radius ``half_px`` clear of the edge band?"""
+    depth = cv2.distanceTransform((band == 0).astype(np.uint8), cv2.DIST_L2, 3)
+    return np.bincount(labels[depth > half_px], minlength=n_lab) > 0
+
+
+def _flooded(
+    first: tuple[int, np.ndarray, np.ndarray, np.ndarray],
+    labels: np.ndarray,
+    paper_labels: set[int],
+    diff: np.ndarray,
+    tol: float,
+    wide_half_px: float,
+) -> np.ndarray:
+    """Mask of the wide, not paper-coloured regions of the ``first`` labelling that have
+    become part of the paper in ``labels``."""
+    n0, lab0, st0, band0 = first
+    wide = _wide_regions(lab0, band0, n0, wide_half_px)
+    coloured = np.max(np.abs(_region_means(lab0, diff, n0)), axis=1) >= tol
+    now_paper = np.zeros(int(labels.max()) + 1, bool)
+    now_paper[list(paper_labels)] = True
+    area = np.maximum(st0[:, cv2.CC_STAT_AREA], 1).astype(np.float64)
+    in_paper = np.bincount(lab0.ravel(), weights=now_paper[labels].ravel(), minlength=n0) / area
+    gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
+    gone[0] = False
+    return np.asarray(gone[lab0])
+
+
+def _paper_labels(labels: np.ndarray, stats: np.ndarray, seeds: np.ndarray) -> set[int]:
+    """The region that holds most of the quiet-zone seed points (or the largest one)."""
+    h, w = labels.shape
+    n_lab = len(stats)
+    seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.zeros(0, int)
+    seed_labels = seed_labels[seed_labels > 0]
+    paper_labels: set[int] = set()
+    if len(seed_labels):
+        vals, counts = np.unique(seed_labels, return_counts=True)
+        paper_labels.add(int(vals[np.argmax(counts)]))
+    if not paper_labels:
+        # no quiet zone visible: take the largest bright region as paper
+        bright = [
+            (int(stats[i, cv2.CC_STAT_AREA]), i)
+            for i in range(1, n_lab)
+            if stats[i, cv2.CC_STAT_AREA] > 0.01 * h * w
+        ]
+        if bright:
+            paper_labels.add(max(bright)[1])
+    return paper_labels
+
+
+def _link_ends(
+    edges: np.ndarray, step: np.ndarray, max_gap_px: float, where: np.ndarray | None = None
+) -> int:
+    """Join the loose ends of edge chains across a short gap that lies on a step (in place).
+
+    Where print or a texture stripe meets an outline, the stronger edge a few pixels inside
+    wins Canny's non-maximum suppression and the outline stays open for a few pixels; an open
+    outline lets the paper flood the object. A gap is bridged when the line across it runs
+    over a step all the way (``step``: per pixel, a sharp gradient above the high threshold),
+    as an outline does under the print's stronger flank and a gap in plain paper does not.
+    Only ends inside ``where`` (if given) are looked at. Returns the number of links drawn.
+    """
+    on = (edges > 0).astype(np.uint8)
+    nb = cv2.filter2D(on, cv2.CV_16S, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT)
+    loose = (on > 0) & (nb == 2)  # the pixel and exactly one neighbour
+    if where is not None:
+        loose &= where
+    ys, xs = np.nonzero(loose)
+    if len(xs) < 2:
+        return 0
+    pts = np.stack([xs, ys], axis=1).astype(np.float64)
+    pairs = cKDTree(pts).query_pairs(max_gap_px, output_type="ndarray")
+    if len(pairs) == 0:
+        return 0
+    near_step = cv2.dilate(step.view(np.uint8), np.ones((3, 3), np.uint8))  # within a pixel
+    mid = np.round(0.5 * (pts[pairs[:, 0]] + pts[pairs[:, 1]])).astype(int)
+    pairs = pairs[near_step[mid[:, 1], mid[:, 0]] > 0]  # a quick look at the middle first
+    p0, p1 = pts[pairs[:, 0]], pts[pairs[:, 1]]
+    t = np.linspace(0.0, 1.0, int(np.ceil(max_gap_px)) + 1, dtype=np.float32)
+    line = p0[:, None, :].astype(np.float32) + t[None, :, None] * (p1 - p0)[:, None, :]
+    li = np.rint(line).astype(np.intp)
+    on_step = near_step[li[..., 1], li[..., 0]].mean(axis=1) >= LINK_MIN_STEP_FRACTION
+    pairs = pairs[on_step]
+    if len(pairs) == 0:
+        return 0
+    d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
+    # greedily, shortest first: each end joins one partner, its nearest still free
+    used = np.zeros(len(pts), bool)
+    keep = []
+    for k in np.argsort(d, kind="stable"):
+        i, j = pairs[k]
+        if not (used[i] or used[j]):
+            used[i] = used[j] = True
+            keep.append(k)
+    if keep:
+        segs = np.stack([pts[pairs[keep, 0]], pts[pairs[keep, 1]]], axis=1).astype(np.int32)
+        cv2.polylines(edges, list(segs), False, 255, 1)
+    return len(keep)
+
+
+def _abs_max(a: np.ndarray) -> np.ndarray:
+    """max |a| over the channels of an (h, w, c) image (split first: numpy is slow to reduce
+    the interleaved channel axis)."""
+    if a.ndim == 2:
+        return np.abs(a)
+    chans = cv2.split(np.ascontiguousarray(a, dtype=np.float32))
+    out = np.abs(chans[0])
+    for c in chans[1:]:
+        np.maximum(out, np.abs(c), out=out)
+    return out
 
 
 def _poly_terms(x: np.ndarray, y: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -100,7 +360,9 @@ def _fit_paper_model(
     keep = np.ones(len(xs), dtype=bool)
     resid = np.zeros_like(vals)
     for _ in range(4):
-        coef, *_ = np.linalg.lstsq(a[keep], vals[keep], rcond=None)
+        # normal equations: a 10 x 10 solve (LAPACK's lstsq on the tall system is far slower)
+        ak = a[keep]
+        coef = np.linalg.solve(ak.T @ ak + _RIDGE * np.eye(a.shape[1]), ak.T @ vals[keep])
         resid = vals - a @ coef
         # shadows and stains only darken: trim low outliers harder than high ones
         lum = resid.mean(axis=1)
@@ -167,17 +429,9 @@ def segment_objects(
         return (np.asarray(p, float) + 0.5) * f - 0.5
 
     logimg = _log_image(small)
-    dx, dy, mag = _gradients(logimg)
+    dx, dy, mag, gx, gy = _gradients(logimg)
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
-    # close small gaps in the edge chains (an object's outline must not leak into the paper
-    # where its contrast dips for a few pixels), then give the lines some width
-    closed = cv2.morphologyEx(
-        edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP))
-    )
-    band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
-    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
-        (band == 0).astype(np.uint8), connectivity=4
-    )
+    n_lab, labels, stats, band = _regions(edges)
 
     # markers (with a margin of one module) are never objects
     marker_mask = np.zeros((h, w), np.uint8)
@@ -202,47 +456,55 @@ def segment_objects(
         (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
     )
     seeds = np.round(seeds[inside]).astype(int)
-    seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.zeros(0, int)
-    seed_labels = seed_labels[seed_labels > 0]
-    paper_labels: set[int] = set()
-    if len(seed_labels):
-        vals, counts = np.unique(seed_labels, return_counts=True)
-        paper_labels.add(int(vals[np.argmax(counts)]))
-    if not paper_labels:
-        # no quiet zone visible: take the largest bright region as paper
-        bright = [
-            (int(stats[i, cv2.CC_STAT_AREA]), i)
-            for i in range(1, n_lab)
-            if stats[i, cv2.CC_STAT_AREA] > 0.01 * h * w
-        ]
-        if bright:
-            paper_labels.add(max(bright)[1])
+    paper_labels = _paper_labels(labels, stats, seeds)
     rng = np.random.default_rng(0)
     seed_lut = np.zeros(n_lab, dtype=bool)
     seed_lut[list(paper_labels)] = True
     seed_mask = seed_lut[labels] if paper_labels else np.ones((h, w), bool)
     coef, spread = _fit_paper_model(logimg, seed_mask, rng)
+    tol = max(PAPER_TOLERANCE, 3.0 * spread)
+    model = _model_image(coef, w, h)
+    diff = logimg - model
+
+    # drop the soft rims of contact shadows, bridge the gaps print leaves in outlines, and
+    # label the regions again (the paper model stays: the seed region only gains shadow)
+    # a shadow's rim and an object's outline border the paper: only edges next to it are
+    # looked at (the table's texture around the sheet has thousands of loose ends)
+    side_px = 2 * _GAP + 1
+    near_paper = cv2.dilate(seed_mask.view(np.uint8), np.ones((side_px, side_px), np.uint8)) > 0
+    runs, steps = _soft_edges(edges, gx, gy, mag, near_paper)
+    band_half_px = SHADOW_BAND_HALF_WIDTH_MM / (plane.mm_per_px * f)
+    rim = _penumbra_runs(runs, labels, band, seed_lut, gx, gy, mag, band_half_px)
+    first = (n_lab, labels, stats, band)
+    cut = edges
+    for _ in range(2):
+        cut = edges.copy()
+        cut[rim] = 0
+        if _link_ends(cut, steps, LINK_GAP_PX, near_paper) == 0 and not rim.any():
+            break  # nothing changed: the first labelling stands
+        n_lab, labels, stats, band = _regions(cut)
+        paper_labels = _paper_labels(labels, stats, seeds)
+        if not rim.any():
+            break
+        # a rim whose removal let the paper flood an object (a light one, whose own outline
+        # fades against its shadow) stays: a swollen object is better than a lost one
+        flooded = _flooded(first, labels, paper_labels, diff, tol, band_half_px)
+        if not flooded.any():
+            break
+        near = cv2.dilate(
+            flooded.view(np.uint8), np.ones((3, 3), np.uint8), iterations=RIM_RESTORE_PX
+        )
+        rim &= near == 0
+    edges = cut
+    seed_lut = np.zeros(n_lab, dtype=bool)
+    seed_lut[list(paper_labels)] = True
 
     # classify every region by its median colour against the paper model at its centre
-    tol = max(PAPER_TOLERANCE, 3.0 * spread)
     is_paper = np.zeros(n_lab, dtype=bool)
     for i in paper_labels:
         is_paper[i] = True
     min_region = max(12, int(0.00002 * h * w))
-    model = _model_image(coef, w, h)
-    diff = logimg - model
-    # region means from every other pixel in each direction (a quarter of the work)
-    lab_flat = labels[::2, ::2].ravel()
-    resid = diff[::2, ::2].reshape(-1, logimg.shape[2])
-    counts = np.bincount(lab_flat, minlength=n_lab).astype(np.float64)
-    counts[counts == 0] = 1
-    means = np.stack(
-        [
-            np.bincount(lab_flat, weights=resid[:, c], minlength=n_lab) / counts
-            for c in range(resid.shape[1])
-        ],
-        axis=1,
-    )
+    means = _region_means(labels, diff, n_lab)
     small_enough = stats[:, cv2.CC_STAT_AREA] >= min_region
     is_paper |= small_enough & (np.max(np.abs(means), axis=1) < tol)
     is_paper[0] = False
@@ -256,7 +518,7 @@ def segment_objects(
     )
     # only pixels that look like paper themselves, and the largest solid piece of them: a
     # region that leaked into the table through a gap in the sheet's edge is cut off again
-    pix_ok = np.abs(diff).max(axis=2) < 2.0 * tol
+    pix_ok = _abs_max(diff) < 2.0 * tol
     big_mask = (big[labels] & pix_ok).astype(np.uint8)
     big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
     n_b, lab_b, st_b, _ = cv2.connectedComponentsWithStats(big_mask, connectivity=4)
@@ -392,6 +654,12 @@ def refine_outline(
     ok = np.abs(rel[rows, ch]) > 0.05
     offset, width = _edge_offsets(o, s, ds, scale, c_sel, ok)
     good = np.isfinite(offset)
+    # a run of points that jumped outwards onto noise or a penumbra's rise, away from its
+    # neighbours on both sides, is dropped before the gaps are filled (the median below only
+    # removes single wild points)
+    if good.sum() >= 2 * WILD_HALF_POINTS + 1:
+        ref = _circular_nanmedian(offset, WILD_HALF_POINTS)
+        good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
     if good.sum() < 3:
         return np.asarray(pts_px, float), float(scale)
     # fill failed points from their neighbours (circularly)
@@ -526,6 +794,15 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
     k /= k.sum()
     ext = np.concatenate([v[-r:], v, v[:r]])
     return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
+
+
+def _circular_nanmedian(v: np.ndarray, half: int) -> np.ndarray:
+    n = len(v)
+    ext = np.concatenate([v[-half:], v, v[:half]])
+    win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
+        return np.asarray(np.nanmedian(win, axis=1))[:n]
 
 
 def _circular_median(v: np.ndarray, half: int) -> np.ndarray:

@@ -1,0 +1,106 @@
+"""Segmentation: soft shadow rims, gaps print leaves in outlines, wild refined points."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import photoruler
+from conftest import match, rendered
+from photoruler import segment as seg
+from photoruler.synth import phone_exif
+from photoruler.types import LoadedImage
+
+PAPER = 220.0
+
+
+def _edges_of(img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Canny edges, soft runs, sharp-step mask and gradient magnitude, as segment does it."""
+    logimg = seg._log_image(np.repeat(img[..., None], 3, axis=2))
+    dx, dy, mag, gx, gy = seg._gradients(logimg)
+    edges = cv2.Canny(dx, dy, seg.CANNY_LOW * 1000, seg.CANNY_HIGH * 1000, L2gradient=True)
+    runs, sharp = seg._soft_edges(edges, gx, gy, mag, np.ones(edges.shape, bool))
+    return edges, runs, sharp, mag
+
+
+def test_a_penumbra_is_soft_and_a_faint_step_is_not() -> None:
+    """Left half: a shadow's soft rim (darkness 0.3, penumbra sigma 5 px: 3 mm at 1.6 px/mm),
+    strong enough to be an edge. Right half: a step of only 8 % contrast, blurred like a lens.
+    The rim's edge pixels are soft runs, the step's are not."""
+    h, w = 120, 240
+    x = np.arange(w, dtype=np.float32)
+    ramp = np.clip((x - 60.0) / 1.0, 0, None)  # a hard shadow edge at x = 60 ...
+    shade = 1.0 - 0.3 * np.minimum(ramp, 1.0)
+    img = np.tile(PAPER * shade, (h, 1)).astype(np.float32)
+    img[:, :120] = cv2.GaussianBlur(img[:, :120], (0, 0), 5.0)  # ... softened to a penumbra
+    step = np.where(x >= 180, PAPER * 0.92, PAPER).astype(np.float32)
+    img[:, 120:] = cv2.GaussianBlur(np.tile(step, (h, 1)), (0, 0), 0.8)[:, 120:]
+    rng = np.random.default_rng(1)
+    img = np.clip(img + rng.normal(0, 1.0, img.shape), 0, 255).astype(np.uint8)
+    edges, runs, sharp, _ = _edges_of(img)
+    inner = slice(10, h - 10)
+    rim = edges[inner, 40:80] > 0
+    faint = edges[inner, 170:190] > 0
+    assert rim.sum() > 50 and faint.sum() > 50  # both are edges to Canny
+    assert (runs[inner, 40:80][rim] > 0).mean() > 0.9
+    assert (runs[inner, 170:190][faint] > 0).mean() == 0.0
+    assert sharp[inner, 170:190].any(axis=1).all()  # the faint step counts as a sharp step
+
+
+def test_a_short_gap_on_a_step_is_bridged_and_one_in_plain_paper_is_not() -> None:
+    edges = np.zeros((40, 80), np.uint8)
+    edges[20, 5:30] = 255
+    edges[20, 40:75] = 255  # a 10 px gap between (29, 20) and (40, 20)
+    on_step = np.zeros(edges.shape, bool)
+    on_step[19:22, :] = True
+    bridged = edges.copy()
+    seg._link_ends(bridged, on_step, seg.LINK_GAP_PX)
+    assert (bridged[20, 30:40] > 0).all()
+    plain = edges.copy()
+    seg._link_ends(plain, np.zeros(edges.shape, bool), seg.LINK_GAP_PX)
+    assert not (plain[20, 30:40] > 0).any()
+
+
+def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
+    image, truth, scene = rendered(seed, category)
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=np.ascontiguousarray(image), exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+    )
+    return truth, m
+
+
+@pytest.mark.parametrize(
+    ("seed", "category"),
+    [
+        (10002, "shadows"),  # a mid-grey rect: its contact shadow's rim traced from the corners
+        (10005, "shadows"),  # the same with a polygon
+        (10016, "light_grey"),  # print across a pointed end's outline
+        (10008, "light_grey"),  # low contrast: refined points jump out onto noise
+    ],
+)
+def test_every_object_is_measured_whole(seed: int, category: str) -> None:
+    truth, m = _measured(seed, category)
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)  # no piece of an object reported on its own
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
+        assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
+        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
+
+
+def test_paper_model_matches_least_squares() -> None:
+    """The normal-equation fit gives the same paper model as a least-squares solve."""
+    rng = np.random.default_rng(3)
+    h, w = 90, 120
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    truth = 5.3 + 0.2 * (xx / w) - 0.1 * (yy / h) ** 2
+    logimg = np.repeat((truth + rng.normal(0, 0.004, truth.shape))[..., None], 3, axis=2)
+    coef, spread = seg._fit_paper_model(logimg.astype(np.float32), np.ones((h, w), bool), rng)
+    terms = seg._poly_terms(xx.ravel(), yy.ravel(), w, h)
+    model = (terms @ coef)[:, 0].reshape(h, w)
+    assert np.abs(model - truth).max() < 0.003
+    assert spread == pytest.approx(0.004, rel=0.3)
