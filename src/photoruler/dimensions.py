@@ -141,6 +141,10 @@ def measure_region(
             contour_mm, plane.pose.center_mm, height_mm, tolerance_mm=0.05 * band_mm
         )
     center_mm, length, width, angle = min_area_rect(shape_mm, straight_band=band_mm)
+    correction = None
+    if shape_mm is not contour_mm:
+        _, seen_l, seen_w, _ = min_area_rect(contour_mm, straight_band=band_mm)
+        correction = (seen_l - length, seen_w - width)
     area = polygon_area(shape_mm)
     fmax, fmin = feret_diameters(shape_mm, straight_band=band_mm)
     # both take their sides from straight runs, in slightly different directions: the caliper
@@ -166,6 +170,7 @@ def measure_region(
         sigma_mm=None,
         flags=tuple(flags),
         edge_sharpness_px=r.edge_sharpness_px,
+        height_correction_mm=correction,
     )
 
 

@@ -349,6 +349,9 @@ class ObjectMeasurement:
     flags: tuple[str, ...] = ()  # e.g. "touches_border", "outside_markers", "likely_thick"
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
+    # (length, width) the footprint correction took off the visible outline's, when a height
+    # was given: the uncertainty stage scales its share of the error from it
+    height_correction_mm: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))

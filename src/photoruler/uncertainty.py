@@ -5,6 +5,9 @@ Two independent parts, added in quadrature:
   the object's measures along its principal axes (sigma points: the outline is re-mapped
   through the homography moved one standard deviation either way along each eigenvector of
   the covariance; the measures' spread over each pair adds in quadrature);
+* the footprint correction, when a height was given: the camera's height above the plane,
+  which scales it, is only as good as the focal length it came from, so the correction
+  (visible minus footprint size) is taken as good to ``CORRECTION_SIGMA[focal source]``;
 * the outline: each side of the min-area rectangle rests on a few extreme edge points,
   each located to about a quarter of the edge's blur width (at least 0.15 px), scaled by
   the local mm per pixel.
@@ -17,6 +20,12 @@ import numpy as np
 from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty
 
 EDGE_SIGMA_FLOOR_PX = 0.15
+# relative 1-sigma of the footprint correction by where the focal length came from: a
+# calibrated profile; EXIF FocalLengthIn35mmFilm (whole mm, ~2 % on a phone's 24-28 mm, plus
+# the pose from the markers); the homography (needs a tilted view); an assumed field of view.
+# Measured on thick scenes with EXIF (seeds 20000+): the errors' robust spread is 0.6-1.6 %
+# of the correction, and 3 % puts 95 % of them within the 95 % interval.
+CORRECTION_SIGMA = {"profile": 0.01, "exif-35mm": 0.03, "homography": 0.06, "assumed": 0.15}
 _OUTLINE_POINTS = 96  # the outline is thinned to about this many points for the plane part
 
 
@@ -66,8 +75,13 @@ def object_uncertainty(o: ObjectMeasurement, plane: Plane) -> Uncertainty:
     el = float(np.sqrt(2.0) * side)
     ew = el
     ea = float(side * 2.0 * (o.length_mm + o.width_mm) / np.sqrt(max(len(o.contour_px), 1) / 8.0))
+    cl = cw = 0.0
+    if o.height_correction_mm is not None:
+        source = plane.camera.focal_source if plane.camera is not None else "assumed"
+        q = CORRECTION_SIGMA.get(source, CORRECTION_SIGMA["assumed"])
+        cl, cw = q * abs(o.height_correction_mm[0]), q * abs(o.height_correction_mm[1])
     return Uncertainty(
-        length_mm=float(np.hypot(sl, el)),
-        width_mm=float(np.hypot(sw, ew)),
+        length_mm=float(np.sqrt(sl**2 + el**2 + cl**2)),
+        width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2)),
         area_mm2=float(np.hypot(sa, ea)),
     )
