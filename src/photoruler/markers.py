@@ -71,6 +71,7 @@ _LOCK_ROUNDS = 3  # rounds of the pooled fit (the error, then the lines)
 _LOCK_STEPS = 20  # at most this many Newton steps per line
 _LOCK_TOL_PX = 1e-3  # a line whose step is smaller than this has converged
 DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this large
+_DETECT_SLACK = 1.02  # ... give or take this factor, so that it is reached by halvings
 
 SURVEY_DICTIONARIES = (
     "DICT_4X4_50",
@@ -116,8 +117,12 @@ def _scaled(gray: np.ndarray) -> tuple[np.ndarray, float]:
     f = max(w, h) / DETECT_LONG_SIDE_PX
     if f <= 1.0:
         return gray, 1.0
-    k = int(np.ceil(f))  # an integer factor: OpenCV's fast path for area averaging
-    small = cv2.resize(gray, (w // k, h // k), interpolation=cv2.INTER_AREA)
+    # halvings: OpenCV's 2x2 area averaging is fast, other factors are ~10x slower (a
+    # 4032 x 3024 phone photo would need 3); the result may exceed the limit by 2 %
+    small = gray
+    for _ in range(max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))):
+        hh, ww = small.shape[:2]
+        small = cv2.resize(small, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA)
     return small, w / small.shape[1]
 
 
