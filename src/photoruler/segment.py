@@ -89,26 +89,31 @@ def _log_image(img: np.ndarray) -> np.ndarray:
     return np.log(img.astype(np.float32) + _LOG_OFFSET)
 
 
+def _plane_gradients(plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    sm = cv2.GaussianBlur(plane, (0, 0), 1.0)
+    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3)
+    return gx, gy, cv2.magnitude(gx, gy)
+
+
 def _gradients(
     logimg: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """dx, dy (int16, x1000) of the channel with the largest gradient, that magnitude, and
     the float gradients themselves."""
-    sm = cv2.GaussianBlur(logimg, (0, 0), 1.0)
-    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3)
-    mag2 = gx * gx + gy * gy
-    if mag2.ndim == 3:
-        best_x, best_y, best = gx[..., 0], gy[..., 0], mag2[..., 0]
-        for c in range(1, mag2.shape[2]):
-            sel = mag2[..., c] > best
-            best_x = np.where(sel, gx[..., c], best_x)
-            best_y = np.where(sel, gy[..., c], best_y)
-            best = np.maximum(best, mag2[..., c])
-        gx, gy, mag2 = best_x, best_y, best
+    # plane by plane, the strongest channel picked with OpenCV's masked copies: numpy's
+    # where() over interleaved channels took most of this stage's time
+    planes = cv2.split(logimg) if logimg.ndim == 3 else [logimg]
+    gx, gy, mag = _plane_gradients(planes[0])
+    for p in planes[1:]:
+        x, y, m = _plane_gradients(p)
+        sel = (m > mag).view(np.uint8)
+        cv2.copyTo(x, sel, gx)
+        cv2.copyTo(y, sel, gy)
+        mag = cv2.max(mag, m)
     dx = np.clip(gx * 1000.0, -32767, 32767).astype(np.int16)
     dy = np.clip(gy * 1000.0, -32767, 32767).astype(np.int16)
-    return dx, dy, np.sqrt(mag2), gx, gy
+    return dx, dy, mag, gx, gy
 
 
 def _soft_edges(
@@ -149,17 +154,16 @@ def _soft_edges(
 
 
 def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-    """Label the regions between the edges: (count, labels, stats, edge band)."""
+    """Label the regions between the edges: (count, labels, areas in px, edge band)."""
     # close small gaps in the edge chains (an object's outline must not leak into the paper
     # where its contrast dips for a few pixels), then give the lines some width
     closed = cv2.morphologyEx(
         edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP))
     )
     band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
-    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(
-        (band == 0).astype(np.uint8), connectivity=4
-    )
-    return n_lab, labels, stats, band
+    # areas by bincount: connectedComponentsWithStats' bounding boxes cost 3x the labelling
+    n_lab, labels = cv2.connectedComponents((band == 0).astype(np.uint8), connectivity=4)
+    return n_lab, labels, np.bincount(labels.ravel(), minlength=n_lab), band
 
 
 def _penumbra_runs(
@@ -244,17 +248,17 @@ def _flooded(
     coloured = np.max(np.abs(_region_means(lab0, diff, n0)), axis=1) >= tol
     now_paper = np.zeros(int(labels.max()) + 1, bool)
     now_paper[list(paper_labels)] = True
-    area = np.maximum(st0[:, cv2.CC_STAT_AREA], 1).astype(np.float64)
+    area = np.maximum(st0, 1).astype(np.float64)
     in_paper = np.bincount(lab0.ravel(), weights=now_paper[labels].ravel(), minlength=n0) / area
     gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
     gone[0] = False
     return np.asarray(gone[lab0])
 
 
-def _paper_labels(labels: np.ndarray, stats: np.ndarray, seeds: np.ndarray) -> set[int]:
+def _paper_labels(labels: np.ndarray, areas: np.ndarray, seeds: np.ndarray) -> set[int]:
     """The region that holds most of the quiet-zone seed points (or the largest one)."""
     h, w = labels.shape
-    n_lab = len(stats)
+    n_lab = len(areas)
     seed_labels = labels[seeds[:, 1], seeds[:, 0]] if len(seeds) else np.zeros(0, int)
     seed_labels = seed_labels[seed_labels > 0]
     paper_labels: set[int] = set()
@@ -263,11 +267,7 @@ def _paper_labels(labels: np.ndarray, stats: np.ndarray, seeds: np.ndarray) -> s
         paper_labels.add(int(vals[np.argmax(counts)]))
     if not paper_labels:
         # no quiet zone visible: take the largest bright region as paper
-        bright = [
-            (int(stats[i, cv2.CC_STAT_AREA]), i)
-            for i in range(1, n_lab)
-            if stats[i, cv2.CC_STAT_AREA] > 0.01 * h * w
-        ]
+        bright = [(int(areas[i]), i) for i in range(1, n_lab) if areas[i] > 0.01 * h * w]
         if bright:
             paper_labels.add(max(bright)[1])
     return paper_labels
@@ -411,7 +411,13 @@ def segment_objects(
     f = max(full_w, full_h) / float(working_size_px)
     if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
         k = round(f)
-        small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
+        if k in (2, 4, 8):  # halvings: OpenCV's 2x2 area path is several times faster
+            small = image
+            for _ in range(k.bit_length() - 1):
+                hh, ww = small.shape[:2]
+                small = cv2.resize(small, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA)
+        else:
+            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
         f = full_w / small.shape[1]
     elif f > 1.0:
         small = cv2.resize(
@@ -431,7 +437,7 @@ def segment_objects(
     logimg = _log_image(small)
     dx, dy, mag, gx, gy = _gradients(logimg)
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
-    n_lab, labels, stats, band = _regions(edges)
+    n_lab, labels, areas, band = _regions(edges)
 
     # markers (with a margin of one module) are never objects
     marker_mask = np.zeros((h, w), np.uint8)
@@ -456,7 +462,7 @@ def segment_objects(
         (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
     )
     seeds = np.round(seeds[inside]).astype(int)
-    paper_labels = _paper_labels(labels, stats, seeds)
+    paper_labels = _paper_labels(labels, areas, seeds)
     rng = np.random.default_rng(0)
     seed_lut = np.zeros(n_lab, dtype=bool)
     seed_lut[list(paper_labels)] = True
@@ -475,15 +481,15 @@ def segment_objects(
     runs, steps = _soft_edges(edges, gx, gy, mag, near_paper)
     band_half_px = SHADOW_BAND_HALF_WIDTH_MM / (plane.mm_per_px * f)
     rim = _penumbra_runs(runs, labels, band, seed_lut, gx, gy, mag, band_half_px)
-    first = (n_lab, labels, stats, band)
+    first = (n_lab, labels, areas, band)
     cut = edges
     for _ in range(2):
         cut = edges.copy()
         cut[rim] = 0
         if _link_ends(cut, steps, LINK_GAP_PX, near_paper) == 0 and not rim.any():
             break  # nothing changed: the first labelling stands
-        n_lab, labels, stats, band = _regions(cut)
-        paper_labels = _paper_labels(labels, stats, seeds)
+        n_lab, labels, areas, band = _regions(cut)
+        paper_labels = _paper_labels(labels, areas, seeds)
         if not rim.any():
             break
         # a rim whose removal let the paper flood an object (a light one, whose own outline
@@ -505,7 +511,7 @@ def segment_objects(
         is_paper[i] = True
     min_region = max(12, int(0.00002 * h * w))
     means = _region_means(labels, diff, n_lab)
-    small_enough = stats[:, cv2.CC_STAT_AREA] >= min_region
+    small_enough = areas >= min_region
     is_paper |= small_enough & (np.max(np.abs(means), axis=1) < tol)
     is_paper[0] = False
     paper = is_paper[labels]
@@ -513,17 +519,15 @@ def segment_objects(
 
     # the sheet: convex hull of the paper around the marker (the table outside is not searched;
     # a bright patch of a table must not stretch the sheet over it)
-    big = (
-        seed_lut.copy() if paper_labels else is_paper & (stats[:, cv2.CC_STAT_AREA] > 0.002 * h * w)
-    )
+    big = seed_lut.copy() if paper_labels else is_paper & (areas > 0.002 * h * w)
     # only pixels that look like paper themselves, and the largest solid piece of them: a
     # region that leaked into the table through a gap in the sheet's edge is cut off again
     pix_ok = _abs_max(diff) < 2.0 * tol
     big_mask = (big[labels] & pix_ok).astype(np.uint8)
     big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
-    n_b, lab_b, st_b, _ = cv2.connectedComponentsWithStats(big_mask, connectivity=4)
+    n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
     if n_b > 1:
-        big_mask = (lab_b == 1 + int(np.argmax(st_b[1:, cv2.CC_STAT_AREA]))).astype(np.uint8)
+        big_mask = (lab_b == 1 + int(np.argmax(np.bincount(lab_b.ravel())[1:]))).astype(np.uint8)
     sheet = np.zeros((h, w), np.uint8)
     cnts, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if cnts:
