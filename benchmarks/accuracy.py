@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -64,19 +65,43 @@ class Tally:
         )
 
 
-def _match(truth_objs, reported, kind):  # type: ignore[no-untyped-def]
-    """Greedy nearest-centre matching; returns list of (truth, report) and unmatched count."""
+def _visible_center_px(camera, t):  # type: ignore[no-untyped-def]
+    """The visible outline's min-area-rectangle centre in the image (distortion applied).
+
+    A thick object's visible outline (top face and walls) is centred off its footprint, by
+    up to half its wall band: the visible measurement is matched against this centre.
+    """
+    h = np.asarray(camera.plane_to_image_undistorted, float)
+    p = h @ np.array([t.visible.center_mm[0], t.visible.center_mm[1], 1.0])
+    px = p[:2] / p[2]
+    if any(camera.distortion):
+        k = np.asarray(camera.K, float)
+        n = (px - k[:2, 2]) / np.array([k[0, 0], k[1, 1]])
+        obj = np.array([[n[0], n[1], 1.0]])
+        px = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), k, np.array(camera.distortion))[
+            0
+        ].reshape(2)
+    return float(px[0]), float(px[1])
+
+
+def _match(truth_objs, reported, kind, camera=None):  # type: ignore[no-untyped-def]
+    """Greedy nearest-centre matching; returns list of (truth, report) and unmatched count.
+
+    With ``camera`` (the truth's), a visible measurement is matched against the visible
+    outline's centre, else against the footprint's (the same for flat objects).
+    """
     used: set[int] = set()
     pairs = []
     for t in truth_objs:
         ref = t.visible if kind == "visible" else t
         width_px = ref.width_mm * t.px_per_mm
         limit = max(10.0, 0.3 * width_px)
+        c = _visible_center_px(camera, t) if kind == "visible" and camera else t.center_px
         best, dist = None, np.inf
         for k, r in enumerate(reported):
             if k in used:
                 continue
-            d = float(np.hypot(r[2][0] - t.center_px[0], r[2][1] - t.center_px[1]))
+            d = float(np.hypot(r[2][0] - c[0], r[2][1] - c[1]))
             if d < dist:
                 best, dist = k, d
         if best is not None and dist <= limit:
@@ -117,7 +142,10 @@ def _count_thick(truth, m) -> None:  # type: ignore[no-untyped-def]
     """Tally the 'likely_thick' flag: on thick objects (>= 10 mm) and on the flat ones."""
     objs = [t for t in truth.objects if not t.touches_border]
     pairs, _ = _match(
-        objs, [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects], "visible"
+        objs,
+        [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects],
+        "visible",
+        truth.camera,
     )
     for t, r in pairs:
         key = (
@@ -138,7 +166,7 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
     tally.seconds.append(seconds)
     objs = [t for t in truth.objects if not t.touches_border]
     tally.truth += len(objs)
-    pairs, fp = _match(objs, reported, kind)
+    pairs, fp = _match(objs, reported, kind, truth.camera)
     tally.false_pos += fp
     tally.found += len(pairs)
     for t, r in pairs:

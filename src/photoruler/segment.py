@@ -550,6 +550,8 @@ def segment_objects(
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
+    if search_polygon_mm is None:
+        obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not
@@ -579,6 +581,76 @@ def segment_objects(
     ]
     dbg = SegmentDebug(scale=f, edges=edges, paper=paper, objects=obj) if debug else None
     return out, dbg
+
+
+_ACROSS_GROWTH = 2.0  # the part beyond the sheet's edge is at most this times the part on it
+_ACROSS_SPREAD_FLOOR = 0.02  # log colour: the least spread a colour model is given
+_ACROSS_SHADE = 0.25  # log brightness: the least spread, as shadows darken the table
+_ACROSS_MARGIN = (
+    4.0  # a pixel beyond is the object's when this much likelier its colour than the table's
+)
+
+
+def _lum_chroma(logimg: np.ndarray) -> np.ndarray:
+    """Log colour as (brightness, B - G, R - G): shadows and shading move the first only."""
+    if logimg.shape[2] < 3:
+        return logimg
+    lum = logimg.mean(axis=2)
+    g = logimg[..., 1]
+    return np.stack([lum, logimg[..., 0] - g, logimg[..., 2] - g], axis=2)
+
+
+def _colour_model(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    med = np.median(vals, axis=0)
+    spread = 1.4826 * np.median(np.abs(vals - med), axis=0)
+    floor = np.full(vals.shape[1], _ACROSS_SPREAD_FLOOR)
+    floor[0] = _ACROSS_SHADE  # brightness varies with shadows and shading: a weak cue
+    return med, np.maximum(spread, floor)
+
+
+def _over_the_sheet_edge(
+    obj: np.ndarray, sheet: np.ndarray, logimg: np.ndarray, blocked: np.ndarray, kernel: np.ndarray
+) -> np.ndarray:
+    """Objects lying over the sheet's edge, continued onto the table by their colour.
+
+    Only the sheet is searched (the table's texture is no background), so an object lying
+    across the paper's edge is cut there. Each object piece that reaches the sheet's edge
+    takes in the pixels beyond it that are connected to it and ``_ACROSS_MARGIN`` times
+    likelier its colour than the table's (normalised distances to robust medians and
+    spreads of brightness and two chroma differences; the table's from the surroundings
+    beyond the edge; brightness weighs little, as shadows darken the table) — unless that
+    part would be more than ``_ACROSS_GROWTH`` times the piece, which means the table itself
+    looks like the object; then the piece stays as it is. ``blocked`` marks what is never
+    an object: the markers, and paper (the sheet's margin outside the searched area).
+    """
+    outside = ((sheet == 0) & (blocked == 0)).astype(np.uint8)
+    if not outside.any():
+        return obj
+    _, lab = cv2.connectedComponents(obj, connectivity=8)
+    touching = np.unique(lab[(cv2.dilate(outside, np.ones((3, 3), np.uint8)) > 0) & (obj > 0)])
+    h, w = obj.shape
+    out = obj.copy()
+    for i in touching[touching > 0]:
+        ys, xs = np.nonzero(lab == i)
+        pad = max(int(np.ptp(xs)), int(np.ptp(ys))) + 2
+        x0, x1 = max(0, int(xs.min()) - pad), min(w, int(xs.max()) + pad + 1)
+        y0, y1 = max(0, int(ys.min()) - pad), min(h, int(ys.max()) + pad + 1)
+        piece = lab[y0:y1, x0:x1] == i
+        beyond = outside[y0:y1, x0:x1] > 0
+        roi = _lum_chroma(logimg[y0:y1, x0:x1].reshape(y1 - y0, x1 - x0, -1))
+        if beyond.sum() < 10:
+            continue
+        m_obj, s_obj = _colour_model(roi[piece])
+        m_tab, s_tab = _colour_model(roi[beyond])
+        z_obj = (((roi - m_obj) / s_obj) ** 2).sum(axis=2)
+        z_tab = (((roi - m_tab) / s_tab) ** 2).sum(axis=2)
+        like = ((_ACROSS_MARGIN * z_obj < z_tab) & beyond).astype(np.uint8)
+        like = cv2.morphologyEx(like, cv2.MORPH_OPEN, kernel) > 0
+        _, lab2 = cv2.connectedComponents((piece | like).astype(np.uint8), connectivity=8)
+        joined = np.isin(lab2, np.unique(lab2[piece])) & like
+        if 0 < joined.sum() <= _ACROSS_GROWTH * piece.sum():
+            out[y0:y1, x0:x1] |= joined.astype(np.uint8)
+    return out
 
 
 def _densify(poly: FloatArray, step: float) -> FloatArray:
