@@ -6,7 +6,9 @@
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
 photoruler's own loader (Pillow: JPEG decode, EXIF orientation, conversion to BGR);
 "photoruler" is decode + the whole measurement; "thesis" is decode + the thesis method. The
-table gives median seconds and each as a multiple of decoding.
+three are timed in turn within every run, so that a slow spell of the machine hits all of
+them alike; the table gives median seconds, and each as the median over runs of its
+multiple of that run's decoding.
 """
 
 from __future__ import annotations
@@ -33,13 +35,10 @@ from photoruler.synth import random_scene, render  # noqa: E402
 from thesis_method import thesis_measure_objects  # noqa: E402
 
 
-def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
-    best = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        best.append(time.perf_counter() - t0)
-    return statistics.median(best)
+def _timed(fn) -> float:  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -60,19 +59,25 @@ def main() -> None:
         cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 92])
         mk = scene.markers[0]
         opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
-        decode = _time(lambda p=path: load_image(p), args.runs)
-        ours = _time(lambda p=path, o=opts: measure_image(load_image(p), o), args.runs)
-        thesis = _time(
-            lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s), args.runs
-        )
-        rows.append((decode, ours, thesis))
+        for _ in range(args.runs):
+            decode = _timed(lambda p=path: load_image(p))
+            ours = _timed(lambda p=path, o=opts: measure_image(load_image(p), o))
+            thesis = _timed(
+                lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s)
+            )
+            rows.append((decode, ours, thesis))
+        last = rows[-args.runs :]
         print(
-            f"photo {i}: decode {decode:.3f} s, photoruler {ours:.3f} s, thesis {thesis:.3f} s",
+            f"photo {i}: decode {statistics.median(r[0] for r in last):.3f} s, "
+            f"photoruler {statistics.median(r[1] for r in last):.3f} s, "
+            f"thesis {statistics.median(r[2] for r in last):.3f} s",
             flush=True,
         )
     d = statistics.median(r[0] for r in rows)
     o = statistics.median(r[1] for r in rows)
     t = statistics.median(r[2] for r in rows)
+    o_x = statistics.median(r[1] / r[0] for r in rows)
+    t_x = statistics.median(r[2] / r[0] for r in rows)
     print()
     print(
         f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs"
@@ -81,8 +86,8 @@ def main() -> None:
     print("| step | seconds | x decode |")
     print("|---|---|---|")
     print(f"| decode only (photoruler.io.load_image) | {d:.3f} | 1.00 |")
-    print(f"| photoruler: decode + measure | {o:.3f} | {o / d:.2f} |")
-    print(f"| thesis method: decode + measure | {t:.3f} | {t / d:.2f} |")
+    print(f"| photoruler: decode + measure | {o:.3f} | {o_x:.2f} |")
+    print(f"| thesis method: decode + measure | {t:.3f} | {t_x:.2f} |")
 
 
 if __name__ == "__main__":

@@ -174,7 +174,7 @@ def detect_markers(
         found.append((int(i), pts))
     out: list[MarkerDetection] = []
     if ours:
-        for (marker_id, pts), (refined, method) in zip(
+        for (marker_id, pts), (refined, method, residual) in zip(
             found, _refine_ours(gray, found, dictionary, refinement), strict=True
         ):
             out.append(
@@ -183,6 +183,7 @@ def detect_markers(
                     dictionary=name,
                     corners_px=pts if refined is None else refined,
                     refinement=method,
+                    edge_residual_px=residual,
                 )
             )
     else:
@@ -206,9 +207,15 @@ def _roi(gray: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
     return gray[y0:y1, x0:x1].astype(np.float32), np.array([x0, y0], dtype=float)
 
 
+def _side_residual_px(side_pts: list[FloatArray]) -> float | None:
+    """RMS of the sides' line-fit residuals (the corner-noise measure of edge_residual_px)."""
+    res = [f[2] for f in (fit_line(p) for p in side_pts if len(p) >= 4) if f is not None]
+    return float(np.sqrt(np.mean(np.square(res)))) if res else None
+
+
 def _refine_ours(
     gray: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
-) -> list[tuple[FloatArray | None, str]]:
+) -> list[tuple[FloatArray | None, str, float | None]]:
     """Edge-line fit, then (for "model", or small markers) the model fit; and what was used.
 
     The pixel-locking error of the edge points (see ``_fit_sides``) is a property of the
@@ -225,8 +232,9 @@ def _refine_ours(
         for (_, pts), (roi, off) in zip(found, rois, strict=True)
     ]
     locking = _pooled_locking([(f[1], f[2]) for f in first if f[0] is not None])
-    out: list[tuple[FloatArray | None, str]] = []
+    out: list[tuple[FloatArray | None, str, float | None]] = []
     for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
+        residual = _side_residual_px(fit[1]) if fit[0] is not None else None
         local = pts - off
         edges = fit[0]
         if edges is not None and locking is not None:
@@ -242,9 +250,9 @@ def _refine_ours(
             if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
                 2.0, 0.15 * side
             ):
-                out.append((model + off, "model"))
+                out.append((model + off, "model", residual))
                 continue
-        out.append((None, "none") if edges is None else (edges + off, "edges"))
+        out.append((None, "none", None) if edges is None else (edges + off, "edges", residual))
     return out
 
 

@@ -87,7 +87,13 @@ def measure_image(
         layout = get_layout(opts.board, opts.dictionary)
     elif opts.marker_id is None:
         layout = find_layout([d.id for d in detections], opts.dictionary, strict=False)
-    sigma_px, _ = edge_residual_px(pixels, max(detections, key=lambda d: d.side_px).corners_px)
+    ref = max(detections, key=lambda d: d.side_px)
+    # the corner noise: the reference's side fit residual from detection, else resampled
+    sigma_px = (
+        ref.edge_residual_px
+        if ref.edge_residual_px is not None
+        else edge_residual_px(pixels, ref.corners_px)[0]
+    )
     camera = opts.camera if isinstance(opts.camera, CameraModel) else None
     plane = fit_plane(
         detections,

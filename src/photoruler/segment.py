@@ -85,8 +85,24 @@ class SegmentDebug:
     objects: np.ndarray
 
 
+_LOG_LUT = np.log(np.arange(256, dtype=np.float32) + _LOG_OFFSET).astype(np.float32)
+
+
 def _log_image(img: np.ndarray) -> np.ndarray:
+    if img.dtype == np.uint8:  # a table lookup: exact, and 3x faster than np.log
+        return np.asarray(cv2.LUT(img, _LOG_LUT))
     return np.log(img.astype(np.float32) + _LOG_OFFSET)
+
+
+def _nonzero_yx(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ys, xs) of a 2-D mask's nonzero pixels in row-major order, as np.nonzero gives them
+    (OpenCV's findNonZero is ~20x faster on a working-size image)."""
+    m = mask.view(np.uint8) if mask.dtype == bool else (mask != 0).view(np.uint8)
+    pts = cv2.findNonZero(np.ascontiguousarray(m))
+    if pts is None:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    pts = pts.reshape(-1, 2)
+    return pts[:, 1].astype(np.intp), pts[:, 0].astype(np.intp)
 
 
 def _plane_gradients(plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -132,7 +148,7 @@ def _soft_edges(
     excess = mag - cv2.magnitude(bx, by)
     sharp = (mag >= CANNY_HIGH) & (excess >= SOFT_EXCESS)
     runs = np.zeros(edges.shape, np.int32)
-    ys, xs = np.nonzero((edges > 0) & where)
+    ys, xs = _nonzero_yx((edges > 0) & where)
     soft = excess[ys, xs] < SOFT_EXCESS
     ys, xs = ys[soft], xs[soft]
     if len(xs) == 0:
@@ -185,7 +201,7 @@ def _penumbra_runs(
     the outline from flooding the whole object) and a light object's outline against its own
     shadow, where the contrast fades (removing it would open the object to the paper).
     """
-    ys, xs = np.nonzero(runs)
+    ys, xs = _nonzero_yx(runs)
     if len(xs) == 0:
         return np.zeros(runs.shape, bool)
     n_lab = int(labels.max()) + 1
@@ -290,7 +306,7 @@ def _link_ends(
     loose = (on > 0) & (nb == 2)  # the pixel and exactly one neighbour
     if where is not None:
         loose &= where
-    ys, xs = np.nonzero(loose)
+    ys, xs = _nonzero_yx(loose)
     if len(xs) < 2:
         return 0
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
@@ -631,7 +647,7 @@ def _over_the_sheet_edge(
     h, w = obj.shape
     out = obj.copy()
     for i in touching[touching > 0]:
-        ys, xs = np.nonzero(lab == i)
+        ys, xs = _nonzero_yx(lab == i)
         pad = max(int(np.ptp(xs)), int(np.ptp(ys))) + 2
         x0, x1 = max(0, int(xs.min()) - pad), min(w, int(xs.max()) + pad + 1)
         y0, y1 = max(0, int(ys.min()) - pad), min(h, int(ys.max()) + pad + 1)

@@ -297,7 +297,8 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
         return Thickness(obj.id, None, 0.0)
     # each profile runs from just outside the outline through the object along the ray, up
     # to short of its far side
-    chord = ((q[None, :, :] - q[idx, None, :]) * u[idx, None, :]).sum(axis=2).max(axis=1)
+    # (the outline's extent along each ray beyond its start: max_j (q_j - q_i) . u_i)
+    chord = (q @ u[idx].T).max(axis=0) - np.einsum("ij,ij->i", q[idx], u[idx])
     reach = float(min(np.max(np.minimum(0.9 * chord, _MAX_WALL * dist[idx])), 120.0)) + 1.0
     mm_per_px = plane.mm_per_px
     step = max(0.1, mm_per_px * 0.5)

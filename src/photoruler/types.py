@@ -115,6 +115,9 @@ class MarkerDetection:
     dictionary: str
     corners_px: FloatArray  # (4, 2): TL, TR, BR, BL of the marker as printed
     refinement: str = "none"
+    # rms distance of the sampled edge points from the fitted sides (corner noise), when
+    # the sides were fitted
+    edge_residual_px: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))

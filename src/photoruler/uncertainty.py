@@ -8,9 +8,11 @@ Two independent parts, added in quadrature:
 * the footprint correction, when a height was given: the camera's height above the plane,
   which scales it, is only as good as the focal length it came from, so the correction
   (visible minus footprint size) is taken as good to ``CORRECTION_SIGMA[focal source]``;
-* the outline: each side of the min-area rectangle rests on a few extreme edge points,
-  each located to about a quarter of the edge's blur width (at least 0.15 px), scaled by
-  the local mm per pixel.
+* the outline: each side of the min-area rectangle rests on edge points located to
+  ``EDGE_SIGMA_FRACTION`` of the outline's measured edge width (at least 0.15 px), scaled
+  by the local mm per pixel. The fraction is calibrated: with 0.4, 95 % of the synthesized
+  objects' true sizes (seeds 10000+, eight categories, 12 scenes each; not the benchmark's)
+  lie inside the 95 % interval.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty
 
 EDGE_SIGMA_FLOOR_PX = 0.15
+EDGE_SIGMA_FRACTION = 0.4  # of the edge width (1 sigma of its blur): see the module doc
 # relative 1-sigma of the footprint correction by where the focal length came from: a
 # calibrated profile; EXIF FocalLengthIn35mmFilm (whole mm, ~2 % on a phone's 24-28 mm, plus
 # the pose from the markers); the homography (needs a tilted view); an assumed field of view.
@@ -70,7 +73,7 @@ def object_uncertainty(o: ObjectMeasurement, plane: Plane) -> Uncertainty:
     sl, sw, sa = _plane_part(o, plane)
     # part 2: the outline's own edge location
     mmpp = plane.mm_per_px_near(o.contour_px)
-    edge_px = max(EDGE_SIGMA_FLOOR_PX, 0.25 * o.edge_sharpness_px)
+    edge_px = max(EDGE_SIGMA_FLOOR_PX, EDGE_SIGMA_FRACTION * o.edge_sharpness_px)
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
     ew = el
