@@ -44,7 +44,10 @@ _MAX_WALL = 0.15  # the band spans at most this share of the foot distance (h <=
 _PEAKS = 3  # the strongest steps of each ray that may be the wall's top
 _AGREE = 0.1  # a step agrees with a height within this share of the band width it predicts,
 _AGREE_PX = 1.0  # or within this many pixels, whichever is more
-_MIN_SUPPORT = 0.6  # share of the near-side rays that must agree, beyond chance
+# share of the near-side rays that must agree, beyond chance. On seeds 20000+ (not the
+# benchmark's): flat objects are first flagged below 0.45 (2 of 405 at 0.4), thick ones are
+# lost above 0.55 (65 of 68 found at 0.6, 66 at 0.45-0.55); 0.5 keeps a margin both ways
+_MIN_SUPPORT = 0.5
 _SAME_WAY = 0.9  # share of the agreeing steps that must change brightness the same way
 _ECHO = 0.5  # the far side's band shows this share of the near wall's contrast: a printed border
 _ECHO_PX = 4.0  # the echo compares bands this wide either side of the wall's depth
