@@ -12,13 +12,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from .errors import ConfigError
-from .geometry import convex_hull, feret_diameters, min_area_rect, perimeter, polygon_area
+from .geometry import (
+    STRAIGHT_BAND_PX,
+    convex_hull,
+    feret_diameters,
+    min_area_rect,
+    perimeter,
+    polygon_area,
+)
 from .types import FloatArray, ObjectMeasurement, ObjectRegion, Plane, Uncertainty
-
-# An outline point within this many pixels of a min-area rectangle's side counts as lying on
-# it: several times the refined outline's noise (about 0.05-0.2 px), far below any curvature
-# that matters (a circle of radius R px stays within it over only 2 sqrt(2 R) px).
-STRAIGHT_BAND_PX = 1.0
 
 
 def footprint_from_outline(

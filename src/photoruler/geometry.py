@@ -11,6 +11,11 @@ import numpy as np
 
 from .types import FloatArray
 
+# An outline point within this many pixels of a min-area rectangle's side counts as lying on
+# it: several times the refined outline's noise (about 0.05-0.2 px), far below any curvature
+# that matters (a circle of radius R px stays within it over only 2 sqrt(2 R) px).
+STRAIGHT_BAND_PX = 1.0
+
 
 def polygon_area(points: FloatArray) -> float:
     """Unsigned shoelace area of a closed polygon.

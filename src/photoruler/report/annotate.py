@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from ..config import UNITS_PER_MM
-from ..geometry import min_area_rect, rect_corners
+from ..geometry import STRAIGHT_BAND_PX, min_area_rect, rect_corners
 from ..types import ImageArray, Measurement
 
 _COLOURS = [
@@ -83,7 +83,9 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     for o in m.objects:
         colour = _COLOURS[o.id % len(_COLOURS)]
         cv2.polylines(out, [poly(o.contour_px)], True, colour, thick, cv2.LINE_AA, shift)
-        c, length, width, angle = min_area_rect(o.contour_mm)
+        # the same rectangle the measures come from (straight sides on their runs' median)
+        band_mm = STRAIGHT_BAND_PX * m.plane.mm_per_px_near(o.contour_px)
+        c, length, width, angle = min_area_rect(o.contour_mm, straight_band=band_mm)
         box_px = m.plane.to_image(rect_corners(c, length, width, angle))
         cv2.polylines(
             out, [poly(box_px)], True, (0, 0, 255), max(1, thick // 2), cv2.LINE_AA, shift
