@@ -127,3 +127,27 @@ def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:
         assert o is not None and dist < t.visible.width_mm * t.px_per_mm, t.name
         assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.01), t.name
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01), t.name
+
+
+def test_a_spur_of_the_coarse_outline_onto_the_paper_is_not_followed() -> None:
+    """A coarse outline that bulges 14 px onto plain paper (a speck or faint shadow merged at
+    the working scale): where no edge lies under the profiles, the refined outline bridges
+    the bulge between the edges on either side instead of carrying it along."""
+    h, w = 200, 300
+    img = np.full((h, w), PAPER, np.float32)
+    img[60:140, 50:250] = 40.0
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    bgr = np.repeat(np.clip(img, 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    top = [(x, 58.0 - (14.0 if 140 <= x <= 160 else 0.0)) for x in np.arange(48.0, 252.0, 2.0)]
+    right = [(252.0, y) for y in np.arange(58.0, 142.0, 2.0)]
+    bottom = [(x, 142.0) for x in np.arange(252.0, 48.0, -2.0)]
+    left = [(48.0, y) for y in np.arange(142.0, 58.0, -2.0)]
+    coarse = np.array(top + right + bottom + left, dtype=float)
+    refined, _ = seg.refine_outline(bgr, coarse, scale=2.0)
+    # the bulge reached y = 44 and the edge is at 59.5: before, the refined outline still
+    # reached y = 46.9; now only the bulge's shoulders, whose slanted profiles do meet the
+    # edge, leave a few px of it
+    assert refined[:, 1].min() > 54.0
+    away = (refined[:, 0] < 120) | (refined[:, 0] > 180)
+    top_side = away & (refined[:, 1] < 80) & (refined[:, 0] > 60) & (refined[:, 0] < 240)
+    assert np.abs(refined[top_side, 1] - 59.5).max() < 0.3

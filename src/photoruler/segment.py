@@ -756,6 +756,7 @@ def refine_outline(
         return np.asarray(pts_px, float), float(scale)
     # fill failed points from their neighbours (circularly)
     idx = np.arange(n)
+    failed = ~good
     offset = np.interp(idx, idx[good], offset[good], period=n)
     # The min-area rectangle and the Feret diameters rest on the outline's extreme points, so
     # per-point noise would read as extra size: wild points are pulled back to their
@@ -766,6 +767,11 @@ def refine_outline(
     # shrink is estimated by smoothing once more and added back where it is small (gentle
     # curves, a coin's rim), not at corners, which would overshoot.
     raw = pts + offset[:, None] * normal
+    if failed.any():
+        # where no edge was found, the coarse outline itself may be off the object (a spur
+        # onto the paper): the point goes onto the line between its good neighbours' edges
+        for c in range(2):
+            raw[failed, c] = np.interp(idx[failed], idx[good], raw[good, c], period=n)
     once = _smooth_closed(raw, OFFSET_SMOOTH_POINTS)
     shrink = once - _smooth_closed(once, OFFSET_SMOOTH_POINTS)
     # curvature from the turning of the outline over +-3 points: corners turn fast
