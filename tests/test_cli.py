@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import photoruler
 from conftest import demo, rendered
 from photoruler.cli import cli
 
@@ -240,3 +241,24 @@ def test_exif_rotated_photo_reports_points_in_the_rotated_frame(tmp_path):
     assert doc["image_size_px"] == [960, 720]
     got = np.array(doc["markers"][0]["corners_px"])
     assert np.allclose(got, truth.markers[0].corners_px, atol=0.6)
+
+
+def test_a_negative_or_impossible_height_is_a_one_line_usage_error(photo):
+    r = run(["measure", str(photo), "--marker-size", "50", "--object-height", "-5"])
+    assert r.exit_code == 2
+    assert r.output.strip().splitlines()[-1] == "Error: object height must not be negative, got -5"
+    r = run(["measure", str(photo), "--marker-size", "50", "--object-height", "5000"])
+    assert r.exit_code == 2
+    assert "is not below the camera" in r.output and "Traceback" not in r.output
+
+
+def test_an_absurd_exif_focal_length_is_ignored_with_a_warning():
+    from photoruler.types import ExifInfo, LoadedImage
+
+    image, _, _ = demo()
+    m = photoruler.measure(
+        LoadedImage(pixels=np.array(image), exif=ExifInfo(focal_length_35mm=2000.0)),
+        marker_size_mm=50,
+    )
+    assert any("EXIF focal length 2000 mm" in w and "implausible" in w for w in m.warnings)
+    assert m.plane.camera is not None and m.plane.camera.focal_source != "exif-35mm"
