@@ -105,28 +105,33 @@ def _nonzero_yx(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pts[:, 1].astype(np.intp), pts[:, 0].astype(np.intp)
 
 
-def _plane_gradients(plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    sm = cv2.GaussianBlur(plane, (0, 0), 1.0)
-    gx = cv2.Sobel(sm, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(sm, cv2.CV_32F, 0, 1, ksize=3)
-    return gx, gy, cv2.magnitude(gx, gy)
-
-
 def _gradients(
     logimg: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """dx, dy (int16, x1000) of the channel with the largest gradient, that magnitude, and
     the float gradients themselves."""
-    # plane by plane, the strongest channel picked with OpenCV's masked copies: numpy's
-    # where() over interleaved channels took most of this stage's time
-    planes = cv2.split(logimg) if logimg.ndim == 3 else [logimg]
-    gx, gy, mag = _plane_gradients(planes[0])
-    for p in planes[1:]:
-        x, y, m = _plane_gradients(p)
-        sel = (m > mag).view(np.uint8)
-        cv2.copyTo(x, sel, gx)
-        cv2.copyTo(y, sel, gy)
-        mag = cv2.max(mag, m)
+    # plane by plane into reused buffers (fresh working-size arrays cost page faults), the
+    # strongest channel picked with OpenCV's masked copies: numpy's where() over interleaved
+    # channels took most of this stage's time
+    c = 1 if logimg.ndim == 2 else logimg.shape[2]
+    h, w = logimg.shape[:2]
+    plane, sm, x, y, m, gx, gy, mag = (np.empty((h, w), np.float32) for _ in range(8))
+    sel = np.empty((h, w), bool)
+    for k in range(c):
+        src = logimg if c == 1 else cv2.extractChannel(logimg, k, dst=plane)
+        cv2.GaussianBlur(src, (0, 0), 1.0, dst=sm)
+        if k == 0:
+            cv2.Sobel(sm, cv2.CV_32F, 1, 0, dst=gx, ksize=3)
+            cv2.Sobel(sm, cv2.CV_32F, 0, 1, dst=gy, ksize=3)
+            cv2.magnitude(gx, gy, magnitude=mag)
+            continue
+        cv2.Sobel(sm, cv2.CV_32F, 1, 0, dst=x, ksize=3)
+        cv2.Sobel(sm, cv2.CV_32F, 0, 1, dst=y, ksize=3)
+        cv2.magnitude(x, y, magnitude=m)
+        np.greater(m, mag, out=sel)
+        cv2.copyTo(x, sel.view(np.uint8), gx)
+        cv2.copyTo(y, sel.view(np.uint8), gy)
+        cv2.max(mag, m, dst=mag)
     dx = np.clip(gx * 1000.0, -32767, 32767).astype(np.int16)
     dy = np.clip(gy * 1000.0, -32767, 32767).astype(np.int16)
     return dx, dy, mag, gx, gy
@@ -339,16 +344,14 @@ def _link_ends(
     return len(keep)
 
 
-def _abs_max(a: np.ndarray) -> np.ndarray:
-    """max |a| over the channels of an (h, w, c) image (split first: numpy is slow to reduce
-    the interleaved channel axis)."""
-    if a.ndim == 2:
-        return np.abs(a)
-    chans = cv2.split(np.ascontiguousarray(a, dtype=np.float32))
-    out = np.abs(chans[0])
-    for c in chans[1:]:
-        np.maximum(out, np.abs(c), out=out)
-    return out
+def _within_all(a: np.ndarray, limit: float) -> np.ndarray:
+    """Mask of the pixels where every channel of ``a`` lies strictly within ``(-limit,
+    limit)``: one pass of cv2.inRange, no per-channel temporaries."""
+    hi = float(np.nextafter(np.float32(limit), np.float32(0.0)))
+    c = 1 if a.ndim == 2 else a.shape[2]
+    return np.asarray(
+        cv2.inRange(np.ascontiguousarray(a, dtype=np.float32), (-hi,) * c, (hi,) * c) > 0
+    )
 
 
 def _poly_terms(x: np.ndarray, y: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -486,7 +489,7 @@ def segment_objects(
     coef, spread = _fit_paper_model(logimg, seed_mask, rng)
     tol = max(PAPER_TOLERANCE, 3.0 * spread)
     model = _model_image(coef, w, h)
-    diff = logimg - model
+    diff = np.subtract(logimg, model, out=model)  # in the model's buffer: one array less
 
     # drop the soft rims of contact shadows, bridge the gaps print leaves in outlines, and
     # label the regions again (the paper model stays: the seed region only gains shadow)
@@ -538,7 +541,7 @@ def segment_objects(
     big = seed_lut.copy() if paper_labels else is_paper & (areas > 0.002 * h * w)
     # only pixels that look like paper themselves, and the largest solid piece of them: a
     # region that leaked into the table through a gap in the sheet's edge is cut off again
-    pix_ok = _abs_max(diff) < 2.0 * tol
+    pix_ok = _within_all(diff, 2.0 * tol)
     big_mask = (big[labels] & pix_ok).astype(np.uint8)
     big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
     n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
