@@ -24,7 +24,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,6 +64,19 @@ class Tally:
         )
 
 
+def _camera_model(camera) -> CameraModel:  # type: ignore[no-untyped-def]
+    """The scene's true camera as a photoruler camera profile."""
+    k = np.asarray(camera.K, float)
+    return CameraModel(
+        focal_px=float(k[0, 0]),
+        principal_px=(float(k[0, 2]), float(k[1, 2])),
+        focal_source="profile",
+        distortion=tuple(float(v) for v in camera.distortion),
+        name="synthetic",
+        aspect=float(k[1, 1] / k[0, 0]),
+    )
+
+
 def _visible_center_px(camera, t):  # type: ignore[no-untyped-def]
     """The visible outline's min-area-rectangle centre in the image (distortion applied).
 
@@ -73,14 +85,10 @@ def _visible_center_px(camera, t):  # type: ignore[no-untyped-def]
     """
     h = np.asarray(camera.plane_to_image_undistorted, float)
     p = h @ np.array([t.visible.center_mm[0], t.visible.center_mm[1], 1.0])
-    px = p[:2] / p[2]
+    px = p[None, :2] / p[2]
     if any(camera.distortion):
-        k = np.asarray(camera.K, float)
-        n = (px - k[:2, 2]) / np.array([k[0, 0], k[1, 1]])
-        obj = np.array([[n[0], n[1], 1.0]])
-        px = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), k, np.array(camera.distortion))[
-            0
-        ].reshape(2)
+        px = _camera_model(camera).distort(px)
+    px = px.reshape(2)
     return float(px[0]), float(px[1])
 
 
@@ -217,15 +225,7 @@ def run(
                 time.perf_counter() - t0,
             )
             if cat == "lens":
-                k = np.asarray(truth.camera.K, float)
-                cam = CameraModel(
-                    focal_px=float(k[0, 0]),
-                    principal_px=(float(k[0, 2]), float(k[1, 2])),
-                    focal_source="profile",
-                    distortion=tuple(float(v) for v in truth.camera.distortion),
-                    name="synthetic",
-                    aspect=float(k[1, 1] / k[0, 0]),
-                )
+                cam = _camera_model(truth.camera)
                 t0 = time.perf_counter()
                 _score(
                     pr_h,

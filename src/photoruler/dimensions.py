@@ -17,8 +17,10 @@ from .geometry import (
     convex_hull,
     feret_diameters,
     min_area_rect,
+    outward_normals,
     perimeter,
     polygon_area,
+    signed_area,
 )
 from .types import FloatArray, ObjectMeasurement, ObjectRegion, Plane, Uncertainty
 
@@ -88,22 +90,14 @@ def footprint_outline(
     hull = footprint_from_outline(q, camera_xyz_mm, height_mm)  # checks the height
     cam = np.asarray(camera_xyz_mm, float)
     k = float(cam[2]) / (float(cam[2]) - height_mm)
-    tang = np.roll(q, -2, axis=0) - np.roll(q, 2, axis=0)
-    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
-    area2 = float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
-    if area2 < 0:
-        normal = -normal
-    top = (normal * (q - cam[None, :2])).sum(axis=1) > 0
+    top = (outward_normals(q) * (q - cam[None, :2])).sum(axis=1) > 0
     out = np.where(top[:, None], cam[None, :2] + (q - cam[None, :2]) / k, q)
     # distance outside the convex footprint: the largest excess over its edges' lines
     e = np.roll(hull, -1, axis=0) - hull
     ln = np.linalg.norm(e, axis=1)
     ok = ln > 1e-12
     nrm = np.stack([e[ok, 1], -e[ok, 0]], axis=1) / ln[ok, None]
-    if (
-        float(np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1]))
-        < 0
-    ):
+    if signed_area(hull) < 0:
         nrm = -nrm
     excess = (out @ nrm.T - (hull[ok] * nrm).sum(axis=1)[None, :]).max(axis=1)
     inside = excess <= tolerance_mm

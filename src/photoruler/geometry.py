@@ -17,6 +17,28 @@ from .types import FloatArray
 STRAIGHT_BAND_PX = 1.0
 
 
+def signed_area(points: FloatArray) -> float:
+    """Shoelace area of a closed polygon, positive when its points turn from +x towards +y."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 3:
+        return 0.0
+    x, y = p[:, 0], p[:, 1]
+    return float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0
+
+
+def outward_normals(points: FloatArray) -> FloatArray:
+    """Unit outward normals of a closed, densely sampled outline, whatever its orientation.
+
+    Each point's tangent is taken over its second neighbours on either side (so one noisy
+    point does not turn it); a point whose neighbours coincide gets a zero normal.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    tang = np.roll(p, -2, axis=0) - np.roll(p, 2, axis=0)
+    tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-12)
+    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
+    return -normal if signed_area(p) < 0 else normal
+
+
 def polygon_area(points: FloatArray) -> float:
     """Unsigned shoelace area of a closed polygon.
 
@@ -24,11 +46,7 @@ def polygon_area(points: FloatArray) -> float:
         >>> polygon_area(np.array([[0, 0], [2, 0], [2, 3], [0, 3]], dtype=float))
         6.0
     """
-    p = np.asarray(points, dtype=np.float64)
-    if len(p) < 3:
-        return 0.0
-    x, y = p[:, 0], p[:, 1]
-    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0)
+    return abs(signed_area(points))
 
 
 def perimeter(points: FloatArray) -> float:

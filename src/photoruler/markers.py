@@ -43,8 +43,9 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.special import ndtr
 
+from .geometry import signed_area
 from .layouts import canonical_dictionary_name, dictionary_by_name
-from .types import FloatArray, MarkerDetection
+from .types import FloatArray, MarkerDetection, apply_homography
 
 _REFINE = {
     "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
@@ -650,11 +651,7 @@ def _edges_fit(
     corners = np.asarray(corners_px, dtype=np.float64).copy()
     start = corners.copy()
     # orientation: inward normal of side TL->TR is +90° from the side's direction if clockwise
-    area2 = float(
-        np.sum(
-            corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]
-        )
-    )
+    area2 = signed_area(corners)
     sign = 1.0 if area2 > 0 else -1.0
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
@@ -727,11 +724,7 @@ def edge_residual_px(
         else roi
     )
     corners = np.asarray(corners_px, dtype=np.float64) - off
-    area2 = float(
-        np.sum(
-            corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1]
-        )
-    )
+    area2 = signed_area(corners)
     sign = 1.0 if area2 > 0 else -1.0
     sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
     module = float(np.min(sides)) / (bits + 2)
@@ -786,11 +779,6 @@ def _homography4(src: FloatArray, dst: FloatArray) -> FloatArray:
     return np.append(np.linalg.solve(a, b), 1.0).reshape(3, 3)
 
 
-def _apply_h(h: FloatArray, p: FloatArray) -> FloatArray:
-    q = p @ h[:, :2].T + h[:, 2]
-    return np.asarray(q[:, :2] / q[:, 2:3])
-
-
 def refine_corners_by_model(
     gray_f: np.ndarray,
     corners_px: FloatArray,
@@ -840,7 +828,7 @@ def refine_corners_by_model(
     step = max(1, round(span / _MODEL_MAX_SPAN_PX))  # big markers: a regular subset of pixels
     ys, xs = np.mgrid[y0 : y1 + 1 : step, x0 : x1 + 1 : step]
     pix = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64)
-    q = _apply_h(to_canon, pix)
+    q = apply_homography(to_canon, pix)
     keep = ((q >= -ring) & (q <= n + ring)).all(axis=1) & ~((q < 0) | (q > n)).all(axis=1)
     if band is not None:  # only the border band (and the quiet zone)
         keep &= ~((q > band) & (q < n - band)).all(axis=1)
@@ -859,9 +847,9 @@ def refine_corners_by_model(
     def model(params: FloatArray, jac: bool) -> tuple[FloatArray, FloatArray | None]:
         """Model intensities at ``pix`` and (optionally) their Jacobian."""
         hh = to_canon_of(params[:8])
-        qq = _apply_h(hh, pix)
-        qx = _apply_h(hh, dx) - qq
-        qy = _apply_h(hh, dy) - qq
+        qq = apply_homography(hh, pix)
+        qx = apply_homography(hh, dx) - qq
+        qy = apply_homography(hh, dy) - qq
         sig = abs(float(params[8])) + 0.05
         ju = np.hypot(qx[:, 0], qy[:, 0]) + 1e-9  # canonical units per px, along u and v
         jv = np.hypot(qx[:, 1], qy[:, 1]) + 1e-9
@@ -889,7 +877,7 @@ def refine_corners_by_model(
         for k in range(8):
             pk = params[:8].copy()
             pk[k] += eps
-            dq = (_apply_h(to_canon_of(pk), pix) - qq) / eps
+            dq = (apply_homography(to_canon_of(pk), pix) - qq) / eps
             j[:, k] = (hi - lo) * (dm_du * dq[:, 0] + dm_dv * dq[:, 1])
         j[:, 8] = (hi - lo) * dm_ds * np.sign(params[8])
         j[:, 9], j[:, 10], j[:, 11] = 1.0 - m, (1.0 - m) * gx, (1.0 - m) * gy

@@ -38,6 +38,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .geometry import outward_normals
 from .types import FloatArray, ObjectRegion, Plane, apply_homography
 
 CANNY_HIGH = 0.15  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
@@ -711,15 +712,7 @@ def refine_outline(
     """
     pts = _smooth_closed(np.asarray(pts_px, float), 1.0)
     n = len(pts)
-    tang = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
-    tn = np.linalg.norm(tang, axis=1)
-    tn[tn == 0] = 1.0
-    tang /= tn[:, None]
-    # outward normal: for the orientation cv2 gives (positive area in y-down), right-hand side
-    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
-    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
-    if area2 < 0:
-        normal = -normal
+    normal = outward_normals(pts)
     reach_out = 3.0 * scale + 3.0
     reach_in = 4.0 * scale + 3.0
     ds = 0.25 if scale <= 2 else 0.5
@@ -753,7 +746,7 @@ def refine_outline(
     # neighbours on both sides, is dropped before the gaps are filled (the median below only
     # removes single wild points)
     if good.sum() >= 2 * WILD_HALF_POINTS + 1:
-        ref = _circular_nanmedian(offset, WILD_HALF_POINTS)
+        ref = _circular_median(offset, WILD_HALF_POINTS, skip_nan=True)
         good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
     if good.sum() < 3:
         return np.asarray(pts_px, float), float(scale)
@@ -897,17 +890,14 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
     return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
 
 
-def _circular_nanmedian(v: np.ndarray, half: int) -> np.ndarray:
+def _circular_median(v: np.ndarray, half: int, *, skip_nan: bool = False) -> np.ndarray:
+    """Running median over ``2 half + 1`` points of a closed outline's values (NaNs left out
+    with ``skip_nan``; an all-NaN window gives NaN)."""
     n = len(v)
     ext = np.concatenate([v[-half:], v, v[:half]])
     win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
+    if not skip_nan:
+        return np.asarray(np.median(win, axis=1))[:n]
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows give NaN
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
         return np.asarray(np.nanmedian(win, axis=1))[:n]
-
-
-def _circular_median(v: np.ndarray, half: int) -> np.ndarray:
-    n = len(v)
-    ext = np.concatenate([v[-half:], v, v[:half]])
-    win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
-    return np.asarray(np.median(win, axis=1))[:n]

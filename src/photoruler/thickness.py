@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .geometry import outward_normals
 from .types import FloatArray, ObjectMeasurement, Plane
 
 MIN_HEIGHT_MM = 3.0
@@ -285,12 +286,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     foot = cam[:2]
     big_h = float(cam[2])
     q = obj.contour_mm
-    tang = np.roll(q, -2, axis=0) - np.roll(q, 2, axis=0)
-    area2 = float(np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]))
-    normal = np.stack([tang[:, 1], -tang[:, 0]], axis=1)
-    if area2 < 0:
-        normal = -normal
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    normal = outward_normals(q)
     away = q - foot[None, :]
     dist = np.linalg.norm(away, axis=1)
     u = away / np.maximum(dist[:, None], 1e-9)

@@ -1,6 +1,6 @@
 """Stage 5b, uncertainty: 1-sigma error bars of an object's length, width and area.
 
-Two independent parts, added in quadrature:
+Three independent parts, added in quadrature:
 * the plane: the homography's covariance (from the marker-corner noise) is propagated to
   the object's measures along its principal axes (sigma points: the outline is re-mapped
   through the homography moved one standard deviation either way along each eigenvector of
