@@ -44,6 +44,7 @@ from scipy.optimize import least_squares
 from scipy.special import ndtr
 
 from .geometry import signed_area
+from .imaging import Pyramid, as_pyramid
 from .layouts import canonical_dictionary_name, dictionary_by_name
 from .types import FloatArray, MarkerDetection, apply_homography
 
@@ -113,22 +114,27 @@ def _detector(dictionary: str, *, inverted: bool, refinement: str) -> cv2.aruco.
     return cv2.aruco.ArucoDetector(dictionary_by_name(dictionary), params)
 
 
-def _scaled(gray: np.ndarray) -> tuple[np.ndarray, float]:
-    h, w = gray.shape[:2]
+def _search_halvings(shape: tuple[int, ...]) -> int:
+    """How many halvings bring an image of this shape to the search size (0: none)."""
+    h, w = shape[:2]
     f = max(w, h) / DETECT_LONG_SIDE_PX
     if f <= 1.0:
-        return gray, 1.0
+        return 0
     # halvings: OpenCV's 2x2 area averaging is fast, other factors are ~10x slower (a
     # 4032 x 3024 phone photo would need 3); the result may exceed the limit by 2 %
-    small = gray
-    for _ in range(max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))):
-        hh, ww = small.shape[:2]
-        small = cv2.resize(small, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA)
-    return small, w / small.shape[1]
+    return max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))
+
+
+def _scaled(image: np.ndarray | Pyramid) -> tuple[np.ndarray, float]:
+    """The gray search image, and the factor from its pixels to the full image's."""
+    pyr = as_pyramid(image)
+    k = _search_halvings(pyr.base.shape)
+    small = to_gray(pyr.level(k))
+    return small, pyr.base.shape[1] / small.shape[1]
 
 
 def detect_markers(
-    image: np.ndarray,
+    image: np.ndarray | Pyramid,
     *,
     dictionary: str,
     inverted: bool = False,
@@ -138,7 +144,8 @@ def detect_markers(
     """Find markers of one dictionary; ``[]`` when there are none.
 
     Args:
-        image: (H, W, 3) BGR or (H, W) gray uint8 image.
+        image: (H, W, 3) BGR or (H, W) gray uint8 image, or a Pyramid over one (its
+            halvings are shared with the segmentation).
         dictionary: an OpenCV dictionary name (``"DICT_5X5_50"``) or a YAML file path.
         inverted: also find white-on-black markers.
         refinement: ``"edges"`` (line fit of the sides; model fit below 16 px),
@@ -150,18 +157,20 @@ def detect_markers(
     Returns:
         Detections sorted by id, corners in full-image pixels.
     """
-    gray = to_gray(image)
-    small, f = _scaled(gray)
+    pyr = as_pyramid(image)
+    full = pyr.base  # BGR or gray: ours converts only the crops around the markers
     ours = refinement in ("edges", "model")
     opencv_method = "none" if ours else refinement
-    if f > 1.0 and not ours:
+    if ours:
+        small, f = _scaled(pyr)
+    else:
         # OpenCV's refiners need the full-resolution image to do their job.
-        small, f = gray, 1.0
+        small, f = to_gray(full), 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
     corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:
-        small, f = gray, 1.0
-        corners, found_ids, _ = det.detectMarkers(gray)
+        small, f = to_gray(full), 1.0
+        corners, found_ids, _ = det.detectMarkers(small)
     if found_ids is None:
         return []
     name = display_name(dictionary)
@@ -176,7 +185,7 @@ def detect_markers(
     out: list[MarkerDetection] = []
     if ours:
         for (marker_id, pts), (refined, method, residual) in zip(
-            found, _refine_ours(gray, found, dictionary, refinement), strict=True
+            found, _refine_ours(full, found, dictionary, refinement), strict=True
         ):
             out.append(
                 MarkerDetection(
@@ -196,16 +205,18 @@ def detect_markers(
     return out
 
 
-def _roi(gray: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
-    """Float copy of the region around a marker, and its offset (x0, y0)."""
+def _roi(image: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
+    """Float gray copy of the region around a marker, and its offset (x0, y0)."""
     side = float(np.max(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
     pad = int(np.ceil(0.5 * side + 8))
-    h, w = gray.shape[:2]
+    h, w = image.shape[:2]
     x0 = max(0, int(np.floor(pts[:, 0].min())) - pad)
     y0 = max(0, int(np.floor(pts[:, 1].min())) - pad)
     x1 = min(w, int(np.ceil(pts[:, 0].max())) + pad + 1)
     y1 = min(h, int(np.ceil(pts[:, 1].max())) + pad + 1)
-    return gray[y0:y1, x0:x1].astype(np.float32), np.array([x0, y0], dtype=float)
+    # the crop converted, not the photo: only the marker's surroundings are sampled
+    crop = to_gray(image[y0:y1, x0:x1])
+    return crop.astype(np.float32), np.array([x0, y0], dtype=float)
 
 
 def _side_residual_px(side_pts: list[FloatArray]) -> float | None:
@@ -215,7 +226,7 @@ def _side_residual_px(side_pts: list[FloatArray]) -> float | None:
 
 
 def _refine_ours(
-    gray: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
+    image: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
 ) -> list[tuple[FloatArray | None, str, float | None]]:
     """Edge-line fit, then (for "model", or small markers) the model fit; and what was used.
 
@@ -227,7 +238,7 @@ def _refine_ours(
     better, while the 640x480 webcam JPEGs have 0.2-0.3 px.
     """
     bits = _marker_bits(dictionary)
-    rois = [_roi(gray, pts) for _, pts in found]
+    rois = [_roi(image, pts) for _, pts in found]
     first = [
         _edges_fit(roi, pts - off, bits=bits)
         for (_, pts), (roi, off) in zip(found, rois, strict=True)
@@ -259,8 +270,7 @@ def _refine_ours(
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
     """Look for markers of other dictionaries and undecoded squares (for error messages)."""
-    gray = to_gray(image)
-    small, _ = _scaled(gray)
+    small, _ = _scaled(image)
     det = _detector(dictionary, inverted=inverted, refinement="none")
     _, _ids, rejected = det.detectMarkers(small)
     others: list[tuple[str, int]] = []
@@ -715,14 +725,7 @@ def edge_residual_px(
 
     A measure of corner noise used for the uncertainty estimate.
     """
-    # crop around the marker before any colour conversion: the full photo was already
-    # converted once by detect_markers, and only the marker's surroundings are sampled
-    roi, off = _roi(gray, np.asarray(corners_px, dtype=np.float64))
-    gray_f = (
-        cv2.cvtColor(roi.astype(np.uint8), cv2.COLOR_BGR2GRAY).astype(np.float32)
-        if roi.ndim == 3
-        else roi
-    )
+    gray_f, off = _roi(gray, np.asarray(corners_px, dtype=np.float64))
     corners = np.asarray(corners_px, dtype=np.float64) - off
     area2 = signed_area(corners)
     sign = 1.0 if area2 > 0 else -1.0

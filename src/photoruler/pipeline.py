@@ -23,6 +23,7 @@ from .config import (
 from .dimensions import measure_objects, with_uncertainty
 from .errors import MarkerNotFoundError
 from .geometry import parallax_growth
+from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .markers import detect_markers, display_name, edge_residual_px, survey
 from .plane import fit_plane
@@ -67,9 +68,10 @@ def measure_image(
     elif source is not None:
         image = LoadedImage(pixels=image.pixels, source=source, exif=image.exif)
     pixels = image.pixels
+    pyramid = Pyramid(pixels)  # the marker search and the segmentation share its halvings
     ids = [opts.marker_id] if opts.marker_id is not None and opts.board is None else None
     detections = detect_markers(
-        pixels,
+        pyramid,
         dictionary=opts.dictionary,
         inverted=opts.inverted,
         refinement=opts.corner_refinement,
@@ -110,7 +112,7 @@ def measure_image(
         x0, y0, x1, y1 = MAT_FREE_AREA_MM[plane.board]
         search = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
     regions, _ = segment_objects(
-        pixels,
+        pyramid,
         plane,
         working_size_px=opts.working_size_px,
         min_area_mm2=opts.min_object_area_mm2,

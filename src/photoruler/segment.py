@@ -39,6 +39,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .geometry import outward_normals
+from .imaging import Pyramid, as_pyramid
 from .types import FloatArray, ObjectRegion, Plane, apply_homography
 
 CANNY_HIGH = 0.15  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
@@ -406,7 +407,7 @@ def _model_image(coef: np.ndarray, w: int, h: int) -> np.ndarray:
 
 
 def segment_objects(
-    image: np.ndarray,
+    image: np.ndarray | Pyramid,
     plane: Plane,
     *,
     working_size_px: int = 1600,
@@ -417,7 +418,8 @@ def segment_objects(
     """Segment the objects lying on the plane.
 
     Args:
-        image: (H, W, 3) BGR uint8, the loaded photo.
+        image: (H, W, 3) BGR uint8, the loaded photo, or a Pyramid over it (its halvings
+            are shared with the marker search).
         plane: the fitted plane (its markers are masked out; areas are judged in mm²).
         working_size_px: long side of the working copy the regions are found on.
         min_area_mm2: smaller regions are specks, not objects.
@@ -427,15 +429,14 @@ def segment_objects(
     Returns:
         (objects, debug) — objects sorted by area, largest first, ids 0..n-1.
     """
+    pyr = as_pyramid(image)
+    image = pyr.base
     full_h, full_w = image.shape[:2]
     f = max(full_w, full_h) / float(working_size_px)
     if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
         k = round(f)
         if k in (2, 4, 8):  # halvings: OpenCV's 2x2 area path is several times faster
-            small = image
-            for _ in range(k.bit_length() - 1):
-                hh, ww = small.shape[:2]
-                small = cv2.resize(small, (ww // 2, hh // 2), interpolation=cv2.INTER_AREA)
+            small = pyr.level(k.bit_length() - 1)
         else:
             small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
         f = full_w / small.shape[1]
