@@ -6,10 +6,10 @@ import io
 
 import numpy as np
 import pytest
-from PIL import Image
+from PIL import Image, ImageOps
 
 from photoruler.errors import ImageReadError
-from photoruler.io import decode_image, from_array, load_image
+from photoruler.io import _jpeg_pixels, decode_image, from_array, load_image
 
 
 def _png_bytes(arr: np.ndarray, mode: str | None = None) -> bytes:
@@ -47,6 +47,39 @@ def test_exif_orientation_is_applied(tmp_path):
     assert img.exif.orientation == 6
     b, _g, r = img.pixels[5, 55].astype(int)  # the red block is now top-right
     assert r > 200 and b < 60
+
+
+@pytest.mark.parametrize("orientation", range(1, 9))
+@pytest.mark.parametrize("mode", ["RGB", "L"])
+def test_jpeg_fast_path_matches_pillow(orientation, mode):
+    """JPEGs are decoded by OpenCV straight into BGR; every EXIF orientation must come out as
+    Pillow's exif_transpose gives it, pixel for pixel (both decoders are libjpeg-turbo)."""
+    rng = np.random.default_rng(orientation)
+    rgb = (rng.random((45, 70, 3)) * 255).astype(np.uint8)
+    rgb[:8, :15] = (255, 0, 0)
+    im = Image.fromarray(rgb).convert(mode)
+    exif = Image.Exif()
+    exif[274] = orientation
+    buf = io.BytesIO()
+    im.save(buf, format="JPEG", exif=exif.tobytes(), quality=90)
+    data = buf.getvalue()
+    got = decode_image(data).pixels
+    assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), orientation) is not None
+    ref = ImageOps.exif_transpose(Image.open(io.BytesIO(data))).convert("RGB")
+    want = np.asarray(ref)[:, :, ::-1]
+    assert got.shape == want.shape
+    assert np.array_equal(got, want)
+
+
+def test_truncated_jpeg_is_refused_not_decoded_grey():
+    good = io.BytesIO()
+    Image.fromarray((np.random.default_rng(0).random((200, 300, 3)) * 255).astype(np.uint8)).save(
+        good, format="JPEG"
+    )
+    data = good.getvalue()
+    for cut in (len(data) // 2, len(data) - 2):  # mid-scan, and just the end marker missing
+        with pytest.raises(ImageReadError, match="truncated"):
+            decode_image(data[:cut])
 
 
 def test_gray_rgba_and_16_bit():

@@ -122,6 +122,10 @@ def decode_image(
         )
     if w < 16 or h < 16:
         raise ImageReadError(f"image {source!r} is only {w}x{h} px; too small to measure")
+    exif = _read_exif(img)
+    fast = _jpeg_pixels(data, img, exif.orientation)
+    if fast is not None:
+        return LoadedImage(pixels=fast, source=source, exif=exif)
     try:
         img.load()
     except Exception as e:
@@ -129,13 +133,61 @@ def decode_image(
         if "truncated" in reason.lower() or isinstance(e, OSError):
             reason = f"the file is truncated or corrupt ({reason})"
         raise ImageReadError(f"cannot read image {source!r}: {reason}") from None
-    exif = _read_exif(img)
     try:
         img = ImageOps.exif_transpose(img)  # type: ignore[assignment]
     except Exception:
         pass  # an unreadable orientation tag: keep the stored orientation
     pixels = _pil_to_bgr(img)
     return LoadedImage(pixels=pixels, source=source, exif=exif)
+
+
+# EXIF orientation -> the OpenCV operations that undo it, as Pillow's exif_transpose does
+_ORIENT_OPS: dict[int, tuple[str, ...]] = {
+    2: ("flip_lr",),
+    3: ("rot180",),
+    4: ("flip_ud",),
+    5: ("transpose",),
+    6: ("rot90_cw",),
+    7: ("transpose", "rot180"),
+    8: ("rot90_ccw",),
+}
+
+
+def _jpeg_pixels(data: bytes, img: Any, orientation: int) -> ImageArray | None:
+    """A plain 8-bit JPEG decoded straight into BGR by OpenCV, or None for every other case
+    (which Pillow handles).
+
+    Pillow's decode costs the same, but its pixels reach NumPy through two more copies of
+    the photo (packing its 4-byte pixels, then reversing the channels): on a 12 MP photo
+    they took 100 of the loader's 165 ms. Both use libjpeg-turbo and give identical pixels.
+    Only files ending in the end-of-image marker take this path, so a truncated file still
+    gets Pillow's refusal.
+    """
+    import cv2
+
+    if img.format != "JPEG" or img.mode not in ("RGB", "L"):
+        return None
+    if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+        return None
+    arr = cv2.imdecode(
+        np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+    )
+    if arr is None or arr.shape[:2] != (img.size[1], img.size[0]):
+        return None
+    for op in _ORIENT_OPS.get(orientation, ()):
+        if op == "flip_lr":
+            arr = cv2.flip(arr, 1)
+        elif op == "flip_ud":
+            arr = cv2.flip(arr, 0)
+        elif op == "rot180":
+            arr = cv2.rotate(arr, cv2.ROTATE_180)
+        elif op == "transpose":
+            arr = cv2.transpose(arr)
+        elif op == "rot90_cw":
+            arr = cv2.rotate(arr, cv2.ROTATE_90_CLOCKWISE)
+        else:
+            arr = cv2.rotate(arr, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    return np.ascontiguousarray(arr)
 
 
 def load_image(
