@@ -117,7 +117,9 @@ def _gradients(
     # channels took most of this stage's time
     c = 1 if logimg.ndim == 2 else logimg.shape[2]
     h, w = logimg.shape[:2]
-    plane, sm, x, y, m, gx, gy, mag = (np.empty((h, w), np.float32) for _ in range(8))
+    # one block for the eight planes: NumPy asks for huge pages on blocks of 4 MB and more,
+    # a working-size plane alone (3 MB) would fault in 4 kB pages, ~750 faults each
+    plane, sm, x, y, m, gx, gy, mag = np.empty((8, h, w), np.float32)
     sel = np.empty((h, w), bool)
     for k in range(c):
         src = logimg if c == 1 else cv2.extractChannel(logimg, k, dst=plane)
@@ -134,8 +136,9 @@ def _gradients(
         cv2.copyTo(x, sel.view(np.uint8), gx)
         cv2.copyTo(y, sel.view(np.uint8), gy)
         cv2.max(mag, m, dst=mag)
-    dx = np.clip(gx * 1000.0, -32767, 32767).astype(np.int16)
-    dy = np.clip(gy * 1000.0, -32767, 32767).astype(np.int16)
+    # the int16 copies for Canny through the spent planes, not fresh temporaries
+    dx = np.clip(np.multiply(gx, 1000.0, out=plane), -32767, 32767, out=plane).astype(np.int16)
+    dy = np.clip(np.multiply(gy, 1000.0, out=sm), -32767, 32767, out=sm).astype(np.int16)
     return dx, dy, mag, gx, gy
 
 
@@ -150,9 +153,11 @@ def _soft_edges(
     fraction of a step's, whose gradient is concentrated within the lens blur. Only edge
     pixels inside ``where`` are judged.
     """
-    bx = cv2.blur(gx, (SOFT_BOX_PX, SOFT_BOX_PX))
-    by = cv2.blur(gy, (SOFT_BOX_PX, SOFT_BOX_PX))
-    excess = mag - cv2.magnitude(bx, by)
+    bx, by, excess = np.empty((3, *gx.shape), np.float32)  # one block: see _gradients
+    cv2.blur(gx, (SOFT_BOX_PX, SOFT_BOX_PX), dst=bx)
+    cv2.blur(gy, (SOFT_BOX_PX, SOFT_BOX_PX), dst=by)
+    cv2.magnitude(bx, by, magnitude=excess)
+    np.subtract(mag, excess, out=excess)
     sharp = (mag >= CANNY_HIGH) & (excess >= SOFT_EXCESS)
     runs = np.zeros(edges.shape, np.int32)
     ys, xs = _nonzero_yx((edges > 0) & where)
@@ -185,7 +190,8 @@ def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray
     )
     band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
     # areas by bincount: connectedComponentsWithStats' bounding boxes cost 3x the labelling
-    n_lab, labels = cv2.connectedComponents((band == 0).astype(np.uint8), connectivity=4)
+    free = cv2.compare(band, 0, cv2.CMP_EQ)  # 255 off the band, in one uint8 image
+    n_lab, labels = cv2.connectedComponents(free, connectivity=4)
     return n_lab, labels, np.bincount(labels.ravel(), minlength=n_lab), band
 
 
