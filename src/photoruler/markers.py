@@ -295,21 +295,6 @@ def _marker_bits(dictionary: str) -> int:
         return 5
 
 
-def _sample(gray_f: np.ndarray, pts: FloatArray) -> np.ndarray:
-    """Bilinear samples of ``gray_f`` at (..., 2) points (pixel-centre convention)."""
-    shape = pts.shape[:-1]
-    flat = pts.reshape(-1, 2).astype(np.float32)
-    n = len(flat)
-    cols = min(max(n, 1), 4096)
-    rows = -(-n // cols)
-    pad = np.zeros((rows * cols, 2), np.float32)
-    pad[:n] = flat
-    mx = np.ascontiguousarray(pad[:, 0].reshape(rows, cols))
-    my = np.ascontiguousarray(pad[:, 1].reshape(rows, cols))
-    vals = cv2.remap(gray_f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return np.asarray(vals, dtype=np.float64).ravel()[:n].reshape(shape)
-
-
 def edge_points(
     gray_f: np.ndarray,
     p0: FloatArray,
@@ -336,8 +321,13 @@ def edge_points(
     base = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
     ds = max(0.2, (reach_px + reach_out) / 100.0)
     s = np.arange(-reach_out, reach_px + 1e-9, ds)
-    grid = base[:, None, :] + s[None, :, None] * normal[None, None, :]
-    prof = _sample(gray_f, grid)  # (n_along, n_s)
+    # the sample grid straight into remap's two float32 maps, (n_along, n_s) each
+    mx = (base[:, 0, None] + s[None, :] * normal[0]).astype(np.float32)
+    my = (base[:, 1, None] + s[None, :] * normal[1]).astype(np.float32)
+    prof = np.asarray(
+        cv2.remap(gray_f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+        dtype=np.float64,
+    )
     q_in = max(2, int(0.3 * reach_px / ds))
     q_out = max(2, int(0.3 * reach_out / ds))
     outside = np.median(prof[:, :q_out], axis=1)
