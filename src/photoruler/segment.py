@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 from scipy.spatial import cKDTree
 
 from .geometry import outward_normals
@@ -724,15 +725,10 @@ def refine_outline(
     reach_in = 4.0 * scale + 3.0
     ds = 0.25 if scale <= 2 else 0.5
     s = np.arange(-reach_in, reach_out + 1e-9, ds)  # negative = inside
-    grid = pts[:, None, :] + s[None, :, None] * normal[:, None, :]
-    g32 = grid.astype(np.float32)
-    samp = cv2.remap(
-        image,
-        np.ascontiguousarray(g32[:, :, 0]),
-        np.ascontiguousarray(g32[:, :, 1]),
-        _PROFILE_INTERP,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
+    # the profiles' sample points straight into remap's two float32 maps, (n, len(s)) each
+    mx = (pts[:, 0, None] + s[None, :] * normal[:, 0, None]).astype(np.float32)
+    my = (pts[:, 1, None] + s[None, :] * normal[:, 1, None]).astype(np.float32)
+    samp = cv2.remap(image, mx, my, _PROFILE_INTERP, borderMode=cv2.BORDER_REPLICATE)
     lin = samp.reshape(n, len(s), -1).astype(np.float64)
     q = max(2, round(1.0 * scale / ds))
     outside = np.median(lin[:, -q:, :], axis=1)  # (n, 3)
@@ -784,12 +780,12 @@ def refine_outline(
     arc = np.linalg.norm(np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0), axis=1) + 1e-9
     radius = arc / np.maximum(turn, 1e-9)
     # the smallest turning radius within +-4 points decides (a corner's flank counts too)
-    near = np.min(np.stack([np.roll(radius, k) for k in range(-_NEAR, _NEAR + 1)]), axis=0)
+    near = minimum_filter1d(radius, 2 * _NEAR + 1, mode="wrap")
     gain = np.clip((near - 6.0 * scale) / (6.0 * scale), 0.0, 1.0)
     # along straight sides and gentle curves, smooth harder (and correct its shrink)
     strong = _smooth_closed(raw, 3.0 * OFFSET_SMOOTH_POINTS)
     strong = strong + (strong - _smooth_closed(strong, 3.0 * OFFSET_SMOOTH_POINTS))
-    far = np.min(np.stack([np.roll(radius, k) for k in range(-_FAR, _FAR + 1)]), axis=0)
+    far = minimum_filter1d(radius, 2 * _FAR + 1, mode="wrap")
     gain2 = np.clip((far - 12.0 * scale) / (12.0 * scale), 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
@@ -903,8 +899,11 @@ def _circular_median(v: np.ndarray, half: int, *, skip_nan: bool = False) -> np.
     n = len(v)
     ext = np.concatenate([v[-half:], v, v[:half]])
     win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
-    if not skip_nan:
-        return np.asarray(np.median(win, axis=1))[:n]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
-        return np.asarray(np.nanmedian(win, axis=1))[:n]
+    out = np.asarray(np.median(win, axis=1))[:n]
+    if skip_nan:
+        gaps = np.isnan(out)  # only windows holding a NaN: nanmedian is ~20x slower
+        if gaps.any():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
+                out[gaps] = np.nanmedian(win[:n][gaps], axis=1)
+    return out
