@@ -366,9 +366,8 @@ def _within_all(a: np.ndarray, limit: float) -> np.ndarray:
 def _poly_terms(x: np.ndarray, y: np.ndarray, w: int, h: int) -> np.ndarray:
     u = x / w - 0.5
     v = y / h - 0.5
-    return np.stack(
-        [np.ones_like(u), u, v, u * u, u * v, v * v, u**3, v**3, u * u * v, u * v * v], axis=1
-    )
+    uu, vv = u * u, v * v  # products, not **: NumPy's power for 3 is ~100x slower
+    return np.stack([np.ones_like(u), u, v, uu, u * v, vv, uu * u, vv * v, uu * v, u * vv], axis=1)
 
 
 def _fit_paper_model(
