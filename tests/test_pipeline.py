@@ -144,3 +144,26 @@ def test_uncertainty_is_reported_and_plausible():
 def test_light_stripe_touching_the_outline():
     image, truth, _ = rendered(1001, "shadows", SIZE)
     _check(truth, _measure(image, truth), rel=0.02, abs_mm=0.3)
+
+
+def test_steep_view_warns_how_much_a_thick_object_would_grow():
+    """The parallax warning's figures come from the fitted camera pose; the synthesizer's
+    exact camera and footprints give the same growth for a 10 mm-thick object."""
+    import re
+
+    from photoruler.config import PARALLAX_REFERENCE_HEIGHT_MM
+    from photoruler.geometry import parallax_excess
+
+    image, truth, _ = rendered(2, "tilt_steep", SIZE)
+    m = _measure(image, truth)
+    (warning,) = [w for w in m.warnings if w.startswith("view is steep or close")]
+    got = re.search(r"up to ([\d.]+) mm too large \((\d+) % of object (\d+), the most", warning)
+    assert got, warning
+    cam = truth.camera.center_mm
+    objs = [t for t in truth.objects if not t.touches_border]
+    grow = [parallax_excess(t.footprint_mm, cam, PARALLAX_REFERENCE_HEIGHT_MM) for t in objs]
+    assert float(got.group(1)) == pytest.approx(max(g[1] for g in grow), rel=0.1)
+    assert float(got.group(2)) == pytest.approx(100 * max(g[0] for g in grow), rel=0.1, abs=1.0)
+    worst = objs[int(np.argmax([g[0] for g in grow]))]
+    named = m.objects[int(got.group(3))]
+    assert named.width_mm == pytest.approx(worst.visible.width_mm, rel=0.05)

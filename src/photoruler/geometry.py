@@ -260,10 +260,19 @@ def parallax_growth(points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm:
     projected onto the plane; the growth is taken on the min-area rectangle's sides
     (the larger of the length and width growth).
     """
+    return parallax_excess(points_mm, camera_xyz_mm, height_mm)[0]
+
+
+def parallax_excess(
+    points_mm: FloatArray, camera_xyz_mm: FloatArray, height_mm: float
+) -> tuple[float, float]:
+    """(fraction, mm) by which an object of this footprint and height reads too large: the
+    larger relative growth of its min-area rectangle's length and width (as
+    ``parallax_growth``), and the larger growth in millimetres."""
     p = np.asarray(points_mm, float)
     top = project_from_height(p, camera_xyz_mm, height_mm)
     _, l0, w0, _ = min_area_rect(p)
     _, l1, w1, _ = min_area_rect(np.vstack([p, top]))
     if w0 <= 0 or l0 <= 0:
-        return 0.0
-    return float(max(l1 / l0, w1 / w0) - 1.0)
+        return 0.0, 0.0
+    return float(max(l1 / l0, w1 / w0) - 1.0), float(max(l1 - l0, w1 - w0))

@@ -22,7 +22,7 @@ from .config import (
 )
 from .dimensions import measure_objects, with_uncertainty
 from .errors import MarkerNotFoundError
-from .geometry import parallax_growth
+from .geometry import parallax_excess, parallax_growth
 from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .markers import detect_markers, display_name, edge_residual_px, survey
@@ -157,7 +157,7 @@ def _judge(
     centre = cov.mean(axis=0)
     radius = float(np.max(np.linalg.norm(cov - centre, axis=1))) if len(cov) else 1.0
     out: list[ObjectMeasurement] = []
-    worst_parallax = 0.0
+    worst_parallax, worst_mm, worst_id = 0.0, 0.0, -1
     heights = opts.object_height_mm
     for o in objects:
         flags: list[str] = []
@@ -173,8 +173,12 @@ def _judge(
         given = heights.get(o.id) if isinstance(heights, Mapping) else heights
         est = None
         if plane.pose is not None and not given:
-            g = parallax_growth(o.contour_mm, plane.pose.center_mm, PARALLAX_REFERENCE_HEIGHT_MM)
-            worst_parallax = max(worst_parallax, g)
+            g, g_mm = parallax_excess(
+                o.contour_mm, plane.pose.center_mm, PARALLAX_REFERENCE_HEIGHT_MM
+            )
+            if g > worst_parallax:
+                worst_parallax, worst_id = g, o.id
+            worst_mm = max(worst_mm, g_mm)
             if gray is not None:
                 est = estimate_thickness(gray, plane, o).height_mm
             if est is not None:
@@ -193,7 +197,8 @@ def _judge(
             f"view is steep or close (camera ~{plane.pose.height_mm:.0f} mm above the plane, "
             f"{plane.pose.tilt_deg:.0f}° from straight down, focal length {src}): a "
             f"{PARALLAX_REFERENCE_HEIGHT_MM:.0f} mm-thick object here would read up to "
-            f"{100 * worst_parallax:.0f} % too large; give --object-height for thick objects"
+            f"{worst_mm:.1f} mm too large ({100 * worst_parallax:.0f} % of object {worst_id}, "
+            "the most affected); give --object-height for thick objects"
         )
     if not objects:
         warnings.append("no object found on the sheet")

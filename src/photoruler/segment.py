@@ -191,7 +191,7 @@ def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray
     )
     band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
     # areas by bincount: connectedComponentsWithStats' bounding boxes cost 3x the labelling
-    free = cv2.compare(band, 0, cv2.CMP_EQ)  # 255 off the band, in one uint8 image
+    free = (band == 0).view(np.uint8)  # 1 off the band (a bool image, read as bytes)
     n_lab, labels = cv2.connectedComponents(free, connectivity=4)
     return n_lab, labels, np.bincount(labels.ravel(), minlength=n_lab), band
 
