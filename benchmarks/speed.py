@@ -4,8 +4,11 @@
     python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
-photoruler's own loader (Pillow: JPEG decode, EXIF orientation, conversion to BGR);
-"photoruler" is decode + the whole measurement; "thesis" is decode + the thesis method. The
+photoruler's own loader (a JPEG straight into BGR by OpenCV's libjpeg-turbo, EXIF orientation;
+until 2026-12-12 it went through Pillow, whose two extra copies of the photo made decoding
+2.6x slower and every "x decode" figure look better);
+"photoruler" is decode + the whole measurement (and its stages, from
+``Measurement.stage_seconds``); "thesis" is decode + the thesis method. The
 three are timed in turn within every run, so that a slow spell of the machine hits all of
 them alike; the table gives median seconds, and each as the median over runs of its
 multiple of that run's decoding.
@@ -32,6 +35,7 @@ from photoruler.config import MeasureOptions  # noqa: E402
 from photoruler.io import load_image  # noqa: E402
 from photoruler.pipeline import measure_image  # noqa: E402
 from photoruler.synth import random_scene, render  # noqa: E402
+from photoruler.types import Measurement  # noqa: E402
 from thesis_method import thesis_measure_objects  # noqa: E402
 
 
@@ -52,6 +56,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     tmp = Path(tempfile.mkdtemp(prefix="photoruler-speed-"))
     rows = []
+    stages: list[dict[str, float]] = []
     for i in range(args.photos):
         scene = random_scene(500 + i, "tilt_mid", image_size_px=(w, h))
         img, _ = render(scene, supersample=1)
@@ -61,7 +66,9 @@ def main() -> None:
         opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
         for _ in range(args.runs):
             decode = _timed(lambda p=path: load_image(p))
-            ours = _timed(lambda p=path, o=opts: measure_image(load_image(p), o))
+            got: list[Measurement] = []
+            ours = _timed(lambda p=path, o=opts, g=got: g.append(measure_image(load_image(p), o)))
+            stages.append(dict(got[0].stage_seconds))
             thesis = _timed(
                 lambda p=path, s=mk.size_mm: thesis_measure_objects(load_image(p).pixels, s)
             )
@@ -88,6 +95,14 @@ def main() -> None:
     print(f"| decode only (photoruler.io.load_image) | {d:.3f} | 1.00 |")
     print(f"| photoruler: decode + measure | {o:.3f} | {o_x:.2f} |")
     print(f"| thesis method: decode + measure | {t:.3f} | {t_x:.2f} |")
+    print()
+    print("Where photoruler's measuring time goes (median seconds per stage, same runs):")
+    print()
+    print("| stage | seconds | x decode |")
+    print("|---|---|---|")
+    for name in stages[0]:
+        sec = statistics.median(st[name] for st in stages)
+        print(f"| {name} | {sec:.3f} | {sec / d:.2f} |")
 
 
 if __name__ == "__main__":

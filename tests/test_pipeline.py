@@ -167,3 +167,13 @@ def test_steep_view_warns_how_much_a_thick_object_would_grow():
     worst = objs[int(np.argmax([g[0] for g in grow]))]
     named = m.objects[int(got.group(3))]
     assert named.width_mm == pytest.approx(worst.visible.width_mm, rel=0.05)
+
+
+def test_stage_seconds_cover_the_measurement():
+    image, truth, _ = demo()
+    m = _measure(image, truth)
+    names = [name for name, _ in m.stage_seconds]
+    assert names == ["markers", "plane", "segment", "measure", "judge"]
+    total = sum(sec for _, sec in m.stage_seconds)
+    assert all(sec >= 0 for _, sec in m.stage_seconds)
+    assert m.seconds is not None and 0.9 * m.seconds <= total <= m.seconds

@@ -68,6 +68,7 @@ def measure_image(
     elif source is not None:
         image = LoadedImage(pixels=image.pixels, source=source, exif=image.exif)
     pixels = image.pixels
+    clock = _StageClock()
     pyramid = Pyramid(pixels)  # the marker search and the segmentation share its halvings
     ids = [opts.marker_id] if opts.marker_id is not None and opts.board is None else None
     detections = detect_markers(
@@ -84,6 +85,7 @@ def measure_image(
         )
     if not detections:
         raise MarkerNotFoundError(_no_marker_message(image, opts))
+    clock.lap("markers")
     layout = None
     if opts.board is not None:
         layout = get_layout(opts.board, opts.dictionary)
@@ -107,6 +109,7 @@ def measure_image(
         exif=image.exif,
         corner_sigma_px=float(np.clip(sigma_px / 3.0, 0.02, 2.0)),
     )
+    clock.lap("plane")
     search = None
     if plane.method == "board" and plane.board in MAT_FREE_AREA_MM:
         x0, y0, x1, y1 = MAT_FREE_AREA_MM[plane.board]
@@ -118,10 +121,13 @@ def measure_image(
         min_area_mm2=opts.min_object_area_mm2,
         search_polygon_mm=search,
     )
+    clock.lap("segment")
     objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
+    clock.lap("measure")
     objects, warnings = _judge(
         objects, plane, detections_px=[d.side_px for d in detections], opts=opts, pixels=pixels
     )
+    clock.lap("judge")
     return Measurement(
         image=image.source,
         image_size_px=image.size_px,
@@ -129,7 +135,21 @@ def measure_image(
         objects=tuple(objects),
         warnings=tuple(warnings),
         seconds=time.perf_counter() - t0,
+        stage_seconds=tuple(clock.laps),
     )
+
+
+class _StageClock:
+    """Wall seconds between successive laps, named by the stage that just ended."""
+
+    def __init__(self) -> None:
+        self.laps: list[tuple[str, float]] = []
+        self._t = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.laps.append((stage, now - self._t))
+        self._t = now
 
 
 def _judge(

@@ -374,6 +374,9 @@ class Measurement:
     warnings: tuple[str, ...] = ()
     units: str = "mm"
     seconds: float | None = None
+    # wall seconds of each stage, in order: ("markers", s), ("plane", s), ("segment", s),
+    # ("measure", s), ("judge", s) (thickness, uncertainty, warnings)
+    stage_seconds: tuple[tuple[str, float], ...] = ()
 
     @property
     def markers(self) -> tuple[PlaneMarker, ...]:
