@@ -71,6 +71,22 @@ def test_jpeg_fast_path_matches_pillow(orientation, mode):
     assert np.array_equal(got, want)
 
 
+def test_mpo_fast_path_decodes_the_first_picture():
+    """Phones write JPEGs with more pictures appended (Pillow calls them MPO): the photo is
+    the first, as Pillow gives it."""
+    rng = np.random.default_rng(3)
+    first, second = (
+        Image.fromarray((rng.random((50, 70, 3)) * 255).astype(np.uint8)) for _ in "ab"
+    )
+    buf = io.BytesIO()
+    first.save(buf, format="MPO", save_all=True, append_images=[second])
+    data = buf.getvalue()
+    im = Image.open(io.BytesIO(data))
+    assert im.format == "MPO" and _jpeg_pixels(data, im, 1) is not None
+    want = np.asarray(im.convert("RGB"))[:, :, ::-1]
+    assert np.array_equal(decode_image(data).pixels, want)
+
+
 def test_truncated_jpeg_is_refused_not_decoded_grey():
     good = io.BytesIO()
     Image.fromarray((np.random.default_rng(0).random((200, 300, 3)) * 255).astype(np.uint8)).save(

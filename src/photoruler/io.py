@@ -165,7 +165,8 @@ def _jpeg_pixels(data: bytes, img: Any, orientation: int) -> ImageArray | None:
     """
     import cv2
 
-    if img.format != "JPEG" or img.mode not in ("RGB", "L"):
+    # MPO: a phone's JPEG with more pictures appended (depth map, gain map); the first is the photo
+    if img.format not in ("JPEG", "MPO") or img.mode not in ("RGB", "L"):
         return None
     if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
         return None
