@@ -151,3 +151,14 @@ def test_a_spur_of_the_coarse_outline_onto_the_paper_is_not_followed() -> None:
     away = (refined[:, 0] < 120) | (refined[:, 0] > 180)
     top_side = away & (refined[:, 1] < 80) & (refined[:, 0] > 60) & (refined[:, 0] < 240)
     assert np.abs(refined[top_side, 1] - 59.5).max() < 0.3
+
+
+def test_close_pairs_are_every_pair_within_the_radius():
+    from photoruler.segment import _close_pairs
+
+    rng = np.random.default_rng(5)
+    pts = rng.integers(0, 120, (400, 2)).astype(float)  # integer pixels: many ties and equals
+    got = _close_pairs(pts, 4.0)
+    d = np.linalg.norm(pts[:, None] - pts[None, :], axis=2)
+    i, j = np.nonzero(np.triu(d <= 4.0, k=1))
+    assert np.array_equal(got, np.stack([i, j], axis=1))  # row-major: sorted by (i, j)

@@ -40,8 +40,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.special import ndtr
 
 from .geometry import signed_area
 from .imaging import Pyramid, as_pyramid
@@ -803,6 +801,10 @@ def refine_corners_by_model(
 
     Returns the refined (4, 2) corners or None (too few pixels, no contrast, no fit).
     """
+    # SciPy's optimizer takes ~0.3 s to import: only when a marker needs the model fit
+    from scipy.optimize import least_squares
+    from scipy.special import ndtr
+
     corners = np.asarray(corners_px, dtype=np.float64)
     n = int(cells.shape[0])
     canon = np.array([[0.0, 0.0], [n, 0.0], [n, n], [0.0, n]])

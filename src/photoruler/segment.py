@@ -36,8 +36,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import minimum_filter1d
-from scipy.spatial import cKDTree
 
 from .geometry import outward_normals
 from .imaging import Pyramid, as_pyramid
@@ -324,7 +322,7 @@ def _link_ends(
     if len(xs) < 2:
         return 0
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
-    pairs = cKDTree(pts).query_pairs(max_gap_px, output_type="ndarray")
+    pairs = _close_pairs(pts, max_gap_px)
     if len(pairs) == 0:
         return 0
     near_step = cv2.dilate(step.view(np.uint8), np.ones((3, 3), np.uint8))  # within a pixel
@@ -339,7 +337,8 @@ def _link_ends(
     if len(pairs) == 0:
         return 0
     d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
-    # greedily, shortest first: each end joins one partner, its nearest still free
+    # greedily, shortest first (ties in the order of the ends): each end joins one partner,
+    # its nearest still free
     used = np.zeros(len(pts), bool)
     keep = []
     for k in np.argsort(d, kind="stable"):
@@ -351,6 +350,24 @@ def _link_ends(
         segs = np.stack([pts[pairs[keep, 0]], pts[pairs[keep, 1]]], axis=1).astype(np.int32)
         cv2.polylines(edges, list(segs), False, 255, 1)
     return len(keep)
+
+
+def _close_pairs(pts: FloatArray, radius: float) -> np.ndarray:
+    """(K, 2) index pairs ``i < j`` of the points at most ``radius`` apart, in the order of
+    ``(i, j)``: a sweep along x over the sorted points (SciPy's k-d tree would do the same
+    but costs ~0.2 s to import, on every start of the command line)."""
+    n = len(pts)
+    order = np.argsort(pts[:, 0], kind="stable")
+    xs = pts[order, 0]
+    hi = np.searchsorted(xs, xs + radius, side="right")
+    counts = hi - np.arange(n) - 1  # the points after each one in x order, within radius in x
+    a = np.repeat(np.arange(n), counts)
+    first = np.cumsum(counts) - counts
+    b = a + 1 + np.arange(int(counts.sum())) - np.repeat(first, counts)
+    d2 = np.sum((pts[order[a]] - pts[order[b]]) ** 2, axis=1)
+    near = d2 <= radius * radius
+    pairs = np.sort(np.stack([order[a[near]], order[b[near]]], axis=1), axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 def _within_all(a: np.ndarray, limit: float) -> np.ndarray:
@@ -779,12 +796,12 @@ def refine_outline(
     arc = np.linalg.norm(np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0), axis=1) + 1e-9
     radius = arc / np.maximum(turn, 1e-9)
     # the smallest turning radius within +-4 points decides (a corner's flank counts too)
-    near = minimum_filter1d(radius, 2 * _NEAR + 1, mode="wrap")
+    near = _circular_min(radius, _NEAR)
     gain = np.clip((near - 6.0 * scale) / (6.0 * scale), 0.0, 1.0)
     # along straight sides and gentle curves, smooth harder (and correct its shrink)
     strong = _smooth_closed(raw, 3.0 * OFFSET_SMOOTH_POINTS)
     strong = strong + (strong - _smooth_closed(strong, 3.0 * OFFSET_SMOOTH_POINTS))
-    far = minimum_filter1d(radius, 2 * _FAR + 1, mode="wrap")
+    far = _circular_min(radius, _FAR)
     gain2 = np.clip((far - 12.0 * scale) / (12.0 * scale), 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
@@ -890,6 +907,13 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
     k /= k.sum()
     ext = np.concatenate([v[-r:], v, v[:r]])
     return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
+
+
+def _circular_min(v: np.ndarray, half: int) -> np.ndarray:
+    """Running minimum over ``2 half + 1`` points of a closed outline's values (any length)."""
+    n = len(v)
+    idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
+    return np.asarray(v[idx].min(axis=1))
 
 
 def _circular_median(v: np.ndarray, half: int, *, skip_nan: bool = False) -> np.ndarray:

@@ -13,9 +13,6 @@ import io
 from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
-from fpdf import FPDF
-from fpdf.drawing import DeviceGray, PaintedPath
-from fpdf.enums import PathPaintRule
 from PIL import Image, ImageDraw, ImageFont
 
 from .page import PT_MM, Fill, Page, Text
@@ -36,6 +33,12 @@ def _latin1(text: str) -> str:
 
 def page_to_pdf(page: Page) -> bytes:
     """The page as a one-page PDF: each ``Fill`` one vector path, text in Helvetica."""
+    # fpdf2 (with fontTools) takes ~0.2 s to import: only when a PDF is written, not on
+    # every start of the command line
+    from fpdf import FPDF
+    from fpdf.drawing import DeviceGray, PaintedPath
+    from fpdf.enums import PathPaintRule
+
     width, height = page.size_mm
     pdf = FPDF(unit="mm", format=(width, height))
     pdf.set_auto_page_break(False)
