@@ -80,6 +80,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (10005, "shadows"),  # the same with a polygon
         (10016, "light_grey"),  # print across a pointed end's outline
         (10008, "light_grey"),  # low contrast: refined points jump out onto noise
+        (1006, "clutter"),  # a rect's corner 1 mm from a pen's end: both were one blob
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:
@@ -90,6 +91,27 @@ def test_every_object_is_measured_whole(seed: int, category: str) -> None:
         assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
         assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
+
+
+def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole() -> None:
+    """Left: a rect and a pen's end, joined by a strip 3 px wide of their edge bands'
+    paper-coloured halves: two objects. Right: one rect crossed by a paper-coloured band from
+    side to side (a light stripe of its texture): it stays one object."""
+    obj = np.zeros((120, 260), np.uint8)
+    cut = np.zeros(obj.shape, bool)
+    obj[20:100, 20:80] = 1  # a rect ...
+    obj[56:66, 86:140] = 1  # ... a pen's end near it
+    obj[60:63, 80:86] = 1  # joined by their bands' paper-coloured halves
+    cut[50:70, 78:88] = True
+    obj[20:100, 160:240] = 1  # one rect, a band across it
+    cut[20:100, 198:202] = True
+    out = seg._split_at_paper_necks(obj, cut, 100)
+    n_before, _ = cv2.connectedComponents(obj, connectivity=8)
+    n_after, lab = cv2.connectedComponents(out, connectivity=8)
+    assert (n_before - 1, n_after - 1) == (2, 3)
+    assert lab[60, 50] != lab[60, 120]  # the rect and the pen apart
+    assert lab[60, 170] == lab[60, 230]  # the crossed rect whole
+    assert (out[:, 150:] == obj[:, 150:]).all()
 
 
 def test_paper_model_matches_least_squares() -> None:

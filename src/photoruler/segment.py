@@ -74,6 +74,12 @@ PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft r
 RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
 PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
 SOFT_MIN_RUN_PX = 8  # soft runs shorter than this (working px) stay: an outline must not open
+# Two objects a few working px apart are joined by their edge bands (the gap closing and the
+# band's width fill the paper between them). They are cut apart where the join is a neck (the
+# paper-coloured band pixels and one px more) no longer than this fraction of the narrower
+# piece's width, as where a corner touches a pen's end; a cut across one object (a light stripe
+# of its texture) is as long as the object is wide there, and stays.
+NECK_MAX_WIDTH_FRACTION = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -275,6 +281,60 @@ def _flooded(
     gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
     gone[0] = False
     return np.asarray(gone[lab0])
+
+
+def _split_at_paper_necks(obj: np.ndarray, cut: np.ndarray, min_piece_px: int) -> np.ndarray:
+    """The object mask with pieces joined only through a narrow neck of ``cut`` pixels (edge
+    band that looks like paper) cut apart.
+
+    Within each connected part of ``obj``, the pixels outside ``cut`` form the pieces; a part
+    holding two or more pieces of at least ``min_piece_px`` is divided between them (every
+    pixel goes to its nearest piece, and a 1-px line on each side of the border between two
+    pieces is cleared) when the border is at most ``NECK_MAX_WIDTH_FRACTION`` of the
+    narrowest piece's width (its minimum-area rectangle's short side); else the part stays.
+    """
+    # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
+    core = cv2.erode(((obj > 0) & ~cut).astype(np.uint8), np.ones((3, 3), np.uint8))
+    n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
+    if n_c < 3:
+        return obj
+    big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
+    big[0] = False
+    if big.sum() < 2:
+        return obj
+    _, lab_o = cv2.connectedComponents(obj, connectivity=8)
+    # the parts that hold two or more big pieces
+    ys, xs = _nonzero_yx(big[lab_c])
+    pairs = np.unique(np.stack([lab_o[ys, xs], lab_c[ys, xs]], axis=1), axis=0)
+    parts, counts = np.unique(pairs[:, 0], return_counts=True)
+    out = obj.copy()
+    for part in parts[counts >= 2]:
+        ys, xs = _nonzero_yx(lab_o == part)
+        y0, y1 = max(0, int(ys.min()) - 1), int(ys.max()) + 2
+        x0, x1 = max(0, int(xs.min()) - 1), int(xs.max()) + 2
+        in_part = lab_o[y0:y1, x0:x1] == part
+        pieces = big[lab_c[y0:y1, x0:x1]] & in_part
+        # every pixel of the part to its nearest big piece
+        _, near = cv2.distanceTransformWithLabels(
+            (~pieces).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_CCOMP
+        )
+        # a pixel next to one of another piece (outside the part counts as neither)
+        ring = np.ones((3, 3), np.uint8)
+        lo = cv2.erode(np.where(in_part, near, n_c + 1).astype(np.float32), ring)
+        hi = cv2.dilate(np.where(in_part, near, 0).astype(np.float32), ring)
+        border = in_part & ((lo != near) | (hi != near))
+        widths = [
+            min(
+                cv2.minAreaRect(
+                    np.stack(_nonzero_yx((near == k) & in_part)[::-1], axis=1).astype(np.float32)
+                )[1]
+            )
+            for k in np.unique(near[pieces])
+        ]
+        # the border is two pixels wide: its length is half its area
+        if 0 < 0.5 * border.sum() <= NECK_MAX_WIDTH_FRACTION * min(widths):
+            out[y0:y1, x0:x1][border] = 0
+    return out
 
 
 def _paper_labels(labels: np.ndarray, areas: np.ndarray, seeds: np.ndarray) -> set[int]:
@@ -570,6 +630,8 @@ def segment_objects(
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
+    min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
+    obj = _split_at_paper_necks(obj, (band > 0) & _within_all(diff, tol), max(1, min_piece_px))
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
