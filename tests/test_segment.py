@@ -173,3 +173,42 @@ def test_a_spur_of_the_coarse_outline_onto_the_paper_is_not_followed() -> None:
     away = (refined[:, 0] < 120) | (refined[:, 0] > 180)
     top_side = away & (refined[:, 1] < 80) & (refined[:, 0] > 60) & (refined[:, 0] < 240)
     assert np.abs(refined[top_side, 1] - 59.5).max() < 0.3
+
+
+def test_a_faint_edge_in_its_own_shadow_is_not_left_for_the_penumbras_rise() -> None:
+    """A light-grey rect (190) in its own contact shadow (35 % dark, penumbra sigma 20 px):
+    beside it the shadowed paper is only ~4 % brighter, and the paper keeps rising over the
+    penumbra. Before, noise on that rise won the outermost-peak rule and the refined outline
+    swelled by up to 7 px on some side in most of these scenes; now it stays on the edge."""
+    h, w = 240, 320
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    inside = (xx >= 100) & (xx < 220) & (yy >= 60) & (yy < 180)
+    shadow = cv2.GaussianBlur(inside.astype(np.float32), (0, 0), 20.0)
+    clean = cv2.GaussianBlur(
+        np.where(inside, 190.0, PAPER * 1.09 * (1.0 - 0.35 * shadow)).astype(np.float32),
+        (0, 0),
+        1.0,
+    )
+    scale = 1.5625
+    c = 1.5 * scale  # the coarse outline: 1.5 working px outside the edge
+    x0, x1, y0, y1 = 99.5 - c, 219.5 + c, 59.5 - c, 179.5 + c
+    coarse = np.array(
+        [(x, y0) for x in np.arange(x0, x1, 1.5)]
+        + [(x1, y) for y in np.arange(y0, y1, 1.5)]
+        + [(x, y1) for x in np.arange(x1, x0, -1.5)]
+        + [(x0, y) for y in np.arange(y1, y0, -1.5)]
+    )
+    worst = []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        img = np.clip(clean + rng.normal(0, 2.5, clean.shape), 0, 255).astype(np.uint8)
+        refined, _ = seg.refine_outline(np.repeat(img[..., None], 3, axis=2), coarse, scale=scale)
+        worst.append(
+            max(
+                99.5 - refined[:, 0].min(),
+                refined[:, 0].max() - 219.5,
+                59.5 - refined[:, 1].min(),
+                refined[:, 1].max() - 179.5,
+            )
+        )
+    assert max(worst) < 3.0, np.round(worst, 1)

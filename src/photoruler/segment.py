@@ -74,6 +74,15 @@ PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft r
 RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
 PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
 SOFT_MIN_RUN_PX = 8  # soft runs shorter than this (working px) stay: an outline must not open
+# The coarse outline includes the edge band, so it lies about a working px outside the edge
+# (refined points: median 1.0 working px inside it, on all categories of the benchmark; only a
+# thick object's walls or a corner lie further out). A refined edge found more than this many
+# working px beyond the coarse outline must be a clear step, climbing OUTER_MIN_RISE_FRACTION
+# of the object/paper contrast within its window: a light object in its own shadow has hardly
+# any step on that side, and noise on the penumbra's rise beyond it would otherwise win the
+# outermost-peak rule (the outline swelled by up to 9 px there).
+OUTER_FREE_WORKING_PX = 0.5
+OUTER_MIN_RISE_FRACTION = 0.5
 # Two objects a few working px apart are joined by their edge bands (the gap closing and the
 # band's width fill the paper between them). They are cut apart where the join is a neck (the
 # paper-coloured band pixels and one px more) no longer than this fraction of the narrower
@@ -862,7 +871,9 @@ def _edge_offsets(
     edge whatever the blur. The edge is the outermost peak of R that climbs at least half
     the object/paper contrast (an object's wall, texture or print never lies outside its
     outline; a noise wiggle or a soft shadow never climbs that much in a pixel), located at
-    the centroid of its lobe. Returns (offsets, edge widths as 1-sigma in px).
+    the centroid of its lobe. Beyond the coarse outline (``OUTER_FREE_WORKING_PX``) a peak
+    must climb ``OUTER_MIN_RISE_FRACTION`` of the contrast: a faint edge's noise cannot lead
+    the outline out onto a penumbra's rise. Returns (offsets, edge widths as 1-sigma in px).
     """
     # neighbouring profiles are nearly parallel: averaging them along the outline halves the
     # noise before any edge is looked for
@@ -871,11 +882,18 @@ def _edge_offsets(
         ext = np.concatenate([o[-2:], o, o[:2]])
         o = sum(kern[i] * ext[i : i + len(o)] for i in range(5))
     inner = 2.5 * scale + 2.0
-    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok, inner)
+    outer = OUTER_FREE_WORKING_PX * scale
+    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok, inner, outer)
     again = ok & ~np.isfinite(offset)
     if again.any():  # a blurred edge: a wider window
         o2, w2 = _edge_pass(
-            o[again], s, ds, max(2.0, 1.6 * scale), np.abs(contrast[again]), ok[again]
+            o[again],
+            s,
+            ds,
+            max(2.0, 1.6 * scale),
+            np.abs(contrast[again]),
+            ok[again],
+            outer_px=outer,
         )
         offset[again], width[again] = o2, w2
     return offset, width
@@ -889,6 +907,7 @@ def _edge_pass(
     contrast: np.ndarray,
     ok: np.ndarray,
     inner_px: float = 1e9,
+    outer_px: float = 1e9,
 ) -> tuple[np.ndarray, np.ndarray]:
     n, k = o.shape
     m = max(2, round(half_window_px / ds))
@@ -904,6 +923,8 @@ def _edge_pass(
     peak[:, 1:-1] = (
         (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:]) & (r[:, 1:-1] > need[:, None])
     )
+    # beyond the coarse outline's edge band only a clear step counts (see OUTER_FREE_WORKING_PX)
+    peak &= ~((s > outer_px)[None, :] & (r < OUTER_MIN_RISE_FRACTION * contrast[:, None]))
     has = peak.any(axis=1) & ok
     rows = np.arange(n)
     j = (k - 1) - np.argmax(peak[:, ::-1], axis=1)
