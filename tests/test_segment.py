@@ -114,6 +114,17 @@ def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole
     assert (out[:, 150:] == obj[:, 150:]).all()
 
 
+def test_a_blob_of_edge_band_no_bigger_than_a_speck_is_not_reported() -> None:
+    """Clutter 1003: faint edges on the paper between two polygons make a blob of edge band
+    whose coarse outline passes the minimum area (20 mm²) only because the band widens it;
+    its refined outline is 3.7 x 3.0 mm. Before, it was reported as an object."""
+    truth, m = _measured(1003, "clutter")
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
+
+
 def test_paper_model_matches_least_squares() -> None:
     """The normal-equation fit gives the same paper model as a least-squares solve."""
     rng = np.random.default_rng(3)

@@ -22,7 +22,8 @@ Method (see the README's "How it works"):
    other region as paper (a region cut off by an object) or not. Shadows sit inside paper
    regions (no edge separates them from lit paper) and so never swell an object.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
-   the markers; specks are dropped by a minimum area in mm² on the plane.
+   the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
+   of the refined outline: the coarse one carries the edge band).
 5. Each object's outline is refined at full resolution: along the outline's normal, the
    outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
    points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
@@ -664,6 +665,10 @@ def segment_objects(
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
         refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f)
+        # the coarse outline carries the edge band (a working px all round), which lifts a
+        # speck over the minimum area: the refined outline decides
+        if _area_mm2(plane, refined) < min_area_mm2:
+            continue
         regions.append((area_mm2, refined, touches, sharp))
     regions.sort(key=lambda r: -r[0])
     out = [
