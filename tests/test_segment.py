@@ -105,7 +105,8 @@ def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole
     cut[50:70, 78:88] = True
     obj[20:100, 160:240] = 1  # one rect, a band across it
     cut[20:100, 198:202] = True
-    out = seg._split_at_paper_necks(obj, cut, 100)
+    diff = np.where(cut, 0.0, 1.0).astype(np.float32)[..., None].repeat(3, axis=2)
+    out = seg._split_at_paper_necks(obj, cut.astype(np.uint8), diff, 0.065, 100)
     n_before, _ = cv2.connectedComponents(obj, connectivity=8)
     n_after, lab = cv2.connectedComponents(out, connectivity=8)
     assert (n_before - 1, n_after - 1) == (2, 3)

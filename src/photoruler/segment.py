@@ -293,57 +293,62 @@ def _flooded(
     return np.asarray(gone[lab0])
 
 
-def _split_at_paper_necks(obj: np.ndarray, cut: np.ndarray, min_piece_px: int) -> np.ndarray:
-    """The object mask with pieces joined only through a narrow neck of ``cut`` pixels (edge
-    band that looks like paper) cut apart.
+def _split_at_paper_necks(
+    obj: np.ndarray, band: np.ndarray, diff: np.ndarray, tol: float, min_piece_px: int
+) -> np.ndarray:
+    """The object mask with pieces joined only through a narrow neck of edge band that looks
+    like paper (``band`` pixels whose ``diff`` lies within ``tol``) cut apart.
 
-    Within each connected part of ``obj``, the pixels outside ``cut`` form the pieces; a part
-    holding two or more pieces of at least ``min_piece_px`` is divided between them (every
-    pixel goes to its nearest piece, and a 1-px line on each side of the border between two
-    pieces is cleared) when the border is at most ``NECK_MAX_WIDTH_FRACTION`` of the
-    narrowest piece's width (its minimum-area rectangle's short side); else the part stays.
+    Within each connected part of ``obj``, the pixels outside that paper-coloured band, less
+    a pixel all round, form the pieces; a part holding two or more pieces of at least
+    ``min_piece_px`` is divided between them (every pixel goes to its nearest piece, and a
+    1-px line on each side of the border between two pieces is cleared) when the border is at
+    most ``NECK_MAX_WIDTH_FRACTION`` of the narrowest piece's width (its minimum-area
+    rectangle's short side); else the part stays. Each part is looked at in its bounding box.
     """
-    # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
-    core = cv2.erode(((obj > 0) & ~cut).astype(np.uint8), np.ones((3, 3), np.uint8))
-    n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
-    if n_c < 3:
-        return obj
-    big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
-    big[0] = False
-    if big.sum() < 2:
-        return obj
-    _, lab_o = cv2.connectedComponents(obj, connectivity=8)
-    # the parts that hold two or more big pieces
-    ys, xs = _nonzero_yx(big[lab_c])
-    pairs = np.unique(np.stack([lab_o[ys, xs], lab_c[ys, xs]], axis=1), axis=0)
-    parts, counts = np.unique(pairs[:, 0], return_counts=True)
-    out = obj.copy()
-    for part in parts[counts >= 2]:
-        ys, xs = _nonzero_yx(lab_o == part)
-        y0, y1 = max(0, int(ys.min()) - 1), int(ys.max()) + 2
-        x0, x1 = max(0, int(xs.min()) - 1), int(xs.max()) + 2
-        in_part = lab_o[y0:y1, x0:x1] == part
-        pieces = big[lab_c[y0:y1, x0:x1]] & in_part
+    cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out = obj
+    ring = np.ones((3, 3), np.uint8)
+    for c in cnts:
+        x0, y0, bw, bh = cv2.boundingRect(c)
+        if bw * bh < 2 * min_piece_px:
+            continue
+        in_part = np.zeros((bh, bw), np.uint8)
+        cv2.drawContours(in_part, [c], -1, 1, -1, offset=(-x0, -y0))
+        sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
+        part = (in_part > 0) & (obj[sl] > 0)
+        cut = part & (band[sl] > 0) & _within_all(diff[sl], tol)
+        # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
+        core = cv2.erode((part & ~cut).astype(np.uint8), ring)
+        n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
+        if n_c < 3:
+            continue
+        big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
+        big[0] = False
+        if big.sum() < 2:
+            continue
+        pieces = big[lab_c]
         # every pixel of the part to its nearest big piece
         _, near = cv2.distanceTransformWithLabels(
             (~pieces).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_CCOMP
         )
         # a pixel next to one of another piece (outside the part counts as neither)
-        ring = np.ones((3, 3), np.uint8)
-        lo = cv2.erode(np.where(in_part, near, n_c + 1).astype(np.float32), ring)
-        hi = cv2.dilate(np.where(in_part, near, 0).astype(np.float32), ring)
-        border = in_part & ((lo != near) | (hi != near))
+        lo = cv2.erode(np.where(part, near, n_c + 1).astype(np.float32), ring)
+        hi = cv2.dilate(np.where(part, near, 0).astype(np.float32), ring)
+        border = part & ((lo != near) | (hi != near))
         widths = [
             min(
                 cv2.minAreaRect(
-                    np.stack(_nonzero_yx((near == k) & in_part)[::-1], axis=1).astype(np.float32)
+                    np.stack(_nonzero_yx((near == k) & part)[::-1], axis=1).astype(np.float32)
                 )[1]
             )
             for k in np.unique(near[pieces])
         ]
         # the border is two pixels wide: its length is half its area
         if 0 < 0.5 * border.sum() <= NECK_MAX_WIDTH_FRACTION * min(widths):
-            out[y0:y1, x0:x1][border] = 0
+            if out is obj:
+                out = obj.copy()
+            out[sl][border] = 0
     return out
 
 
@@ -641,7 +646,7 @@ def segment_objects(
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
-    obj = _split_at_paper_necks(obj, (band > 0) & _within_all(diff, tol), max(1, min_piece_px))
+    obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px))
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
