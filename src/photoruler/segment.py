@@ -23,7 +23,9 @@ Method (see the README's "How it works"):
    regions (no edge separates them from lit paper) and so never swell an object.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
    the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
-   of the refined outline: the coarse one carries the edge band).
+   of the refined outline: the coarse one carries the edge band). Two objects a few pixels
+   apart are joined by their edge bands: where the join is a short neck of paper-coloured
+   band, they are cut apart.
 5. Each object's outline is refined at full resolution: along the outline's normal, the
    outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
    points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
