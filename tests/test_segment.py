@@ -80,6 +80,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (10005, "shadows"),  # the same with a polygon
         (10016, "light_grey"),  # print across a pointed end's outline
         (10008, "light_grey"),  # low contrast: refined points jump out onto noise
+        (1006, "clutter"),  # a rect's corner 1 mm from a pen's end: both were one blob
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:
@@ -90,6 +91,39 @@ def test_every_object_is_measured_whole(seed: int, category: str) -> None:
         assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
         assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
+
+
+def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole() -> None:
+    """Left: a rect and a pen's end, joined by a strip 3 px wide of their edge bands'
+    paper-coloured halves: two objects. Right: one rect crossed by a paper-coloured band from
+    side to side (a light stripe of its texture): it stays one object."""
+    obj = np.zeros((120, 260), np.uint8)
+    cut = np.zeros(obj.shape, bool)
+    obj[20:100, 20:80] = 1  # a rect ...
+    obj[56:66, 86:140] = 1  # ... a pen's end near it
+    obj[60:63, 80:86] = 1  # joined by their bands' paper-coloured halves
+    cut[50:70, 78:88] = True
+    obj[20:100, 160:240] = 1  # one rect, a band across it
+    cut[20:100, 198:202] = True
+    diff = np.where(cut, 0.0, 1.0).astype(np.float32)[..., None].repeat(3, axis=2)
+    out = seg._split_at_paper_necks(obj, cut.astype(np.uint8), diff, 0.065, 100)
+    n_before, _ = cv2.connectedComponents(obj, connectivity=8)
+    n_after, lab = cv2.connectedComponents(out, connectivity=8)
+    assert (n_before - 1, n_after - 1) == (2, 3)
+    assert lab[60, 50] != lab[60, 120]  # the rect and the pen apart
+    assert lab[60, 170] == lab[60, 230]  # the crossed rect whole
+    assert (out[:, 150:] == obj[:, 150:]).all()
+
+
+def test_a_blob_of_edge_band_no_bigger_than_a_speck_is_not_reported() -> None:
+    """Clutter 1003: faint edges on the paper between two polygons make a blob of edge band
+    whose coarse outline passes the minimum area (20 mm²) only because the band widens it;
+    its refined outline is 3.7 x 3.0 mm. Before, it was reported as an object."""
+    truth, m = _measured(1003, "clutter")
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
 
 
 def test_paper_model_matches_least_squares() -> None:
@@ -162,3 +196,42 @@ def test_close_pairs_are_every_pair_within_the_radius():
     d = np.linalg.norm(pts[:, None] - pts[None, :], axis=2)
     i, j = np.nonzero(np.triu(d <= 4.0, k=1))
     assert np.array_equal(got, np.stack([i, j], axis=1))  # row-major: sorted by (i, j)
+
+
+def test_a_faint_edge_in_its_own_shadow_is_not_left_for_the_penumbras_rise() -> None:
+    """A light-grey rect (190) in its own contact shadow (35 % dark, penumbra sigma 20 px):
+    beside it the shadowed paper is only ~4 % brighter, and the paper keeps rising over the
+    penumbra. Before, noise on that rise won the outermost-peak rule and the refined outline
+    swelled by up to 7 px on some side in most of these scenes; now it stays on the edge."""
+    h, w = 240, 320
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    inside = (xx >= 100) & (xx < 220) & (yy >= 60) & (yy < 180)
+    shadow = cv2.GaussianBlur(inside.astype(np.float32), (0, 0), 20.0)
+    clean = cv2.GaussianBlur(
+        np.where(inside, 190.0, PAPER * 1.09 * (1.0 - 0.35 * shadow)).astype(np.float32),
+        (0, 0),
+        1.0,
+    )
+    scale = 1.5625
+    c = 1.5 * scale  # the coarse outline: 1.5 working px outside the edge
+    x0, x1, y0, y1 = 99.5 - c, 219.5 + c, 59.5 - c, 179.5 + c
+    coarse = np.array(
+        [(x, y0) for x in np.arange(x0, x1, 1.5)]
+        + [(x1, y) for y in np.arange(y0, y1, 1.5)]
+        + [(x, y1) for x in np.arange(x1, x0, -1.5)]
+        + [(x0, y) for y in np.arange(y1, y0, -1.5)]
+    )
+    worst = []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        img = np.clip(clean + rng.normal(0, 2.5, clean.shape), 0, 255).astype(np.uint8)
+        refined, _ = seg.refine_outline(np.repeat(img[..., None], 3, axis=2), coarse, scale=scale)
+        worst.append(
+            max(
+                99.5 - refined[:, 0].min(),
+                refined[:, 0].max() - 219.5,
+                59.5 - refined[:, 1].min(),
+                refined[:, 1].max() - 179.5,
+            )
+        )
+    assert max(worst) < 3.0, np.round(worst, 1)

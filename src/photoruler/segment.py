@@ -22,7 +22,10 @@ Method (see the README's "How it works"):
    other region as paper (a region cut off by an object) or not. Shadows sit inside paper
    regions (no edge separates them from lit paper) and so never swell an object.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
-   the markers; specks are dropped by a minimum area in mm² on the plane.
+   the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
+   of the refined outline: the coarse one carries the edge band). Two objects a few pixels
+   apart are joined by their edge bands: where the join is a short neck of paper-coloured
+   band, they are cut apart.
 5. Each object's outline is refined at full resolution: along the outline's normal, the
    outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
    points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
@@ -74,6 +77,21 @@ PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft r
 RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
 PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
 SOFT_MIN_RUN_PX = 8  # soft runs shorter than this (working px) stay: an outline must not open
+# The coarse outline includes the edge band, so it lies about a working px outside the edge
+# (refined points: median 1.0 working px inside it, on all categories of the benchmark; only a
+# thick object's walls or a corner lie further out). A refined edge found more than this many
+# working px beyond the coarse outline must be a clear step, climbing OUTER_MIN_RISE_FRACTION
+# of the object/paper contrast within its window: a light object in its own shadow has hardly
+# any step on that side, and noise on the penumbra's rise beyond it would otherwise win the
+# outermost-peak rule (the outline swelled by up to 9 px there).
+OUTER_FREE_WORKING_PX = 0.5
+OUTER_MIN_RISE_FRACTION = 0.5
+# Two objects a few working px apart are joined by their edge bands (the gap closing and the
+# band's width fill the paper between them). They are cut apart where the join is a neck (the
+# paper-coloured band pixels and one px more) no longer than this fraction of the narrower
+# piece's width, as where a corner touches a pen's end; a cut across one object (a light stripe
+# of its texture) is as long as the object is wide there, and stays.
+NECK_MAX_WIDTH_FRACTION = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -281,6 +299,65 @@ def _flooded(
     gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
     gone[0] = False
     return np.asarray(gone[lab0])
+
+
+def _split_at_paper_necks(
+    obj: np.ndarray, band: np.ndarray, diff: np.ndarray, tol: float, min_piece_px: int
+) -> np.ndarray:
+    """The object mask with pieces joined only through a narrow neck of edge band that looks
+    like paper (``band`` pixels whose ``diff`` lies within ``tol``) cut apart.
+
+    Within each connected part of ``obj``, the pixels outside that paper-coloured band, less
+    a pixel all round, form the pieces; a part holding two or more pieces of at least
+    ``min_piece_px`` is divided between them (every pixel goes to its nearest piece, and a
+    1-px line on each side of the border between two pieces is cleared) when the border is at
+    most ``NECK_MAX_WIDTH_FRACTION`` of the narrowest piece's width (its minimum-area
+    rectangle's short side); else the part stays. Each part is looked at in its bounding box.
+    """
+    cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out = obj
+    ring = np.ones((3, 3), np.uint8)
+    for c in cnts:
+        x0, y0, bw, bh = cv2.boundingRect(c)
+        if bw * bh < 2 * min_piece_px:
+            continue
+        in_part = np.zeros((bh, bw), np.uint8)
+        cv2.drawContours(in_part, [c], -1, 1, -1, offset=(-x0, -y0))
+        sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
+        part = (in_part > 0) & (obj[sl] > 0)
+        cut = part & (band[sl] > 0) & _within_all(diff[sl], tol)
+        # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
+        core = cv2.erode((part & ~cut).astype(np.uint8), ring)
+        n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
+        if n_c < 3:
+            continue
+        big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
+        big[0] = False
+        if big.sum() < 2:
+            continue
+        pieces = big[lab_c]
+        # every pixel of the part to its nearest big piece
+        _, near = cv2.distanceTransformWithLabels(
+            (~pieces).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_CCOMP
+        )
+        # a pixel next to one of another piece (outside the part counts as neither)
+        lo = cv2.erode(np.where(part, near, n_c + 1).astype(np.float32), ring)
+        hi = cv2.dilate(np.where(part, near, 0).astype(np.float32), ring)
+        border = part & ((lo != near) | (hi != near))
+        widths = [
+            min(
+                cv2.minAreaRect(
+                    np.stack(_nonzero_yx((near == k) & part)[::-1], axis=1).astype(np.float32)
+                )[1]
+            )
+            for k in np.unique(near[pieces])
+        ]
+        # the border is two pixels wide: its length is half its area
+        if 0 < 0.5 * border.sum() <= NECK_MAX_WIDTH_FRACTION * min(widths):
+            if out is obj:
+                out = obj.copy()
+            out[sl][border] = 0
+    return out
 
 
 def _paper_labels(labels: np.ndarray, areas: np.ndarray, seeds: np.ndarray) -> set[int]:
@@ -594,6 +671,8 @@ def segment_objects(
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
+    min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
+    obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px))
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -617,6 +696,10 @@ def segment_objects(
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
         refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f)
+        # the coarse outline carries the edge band (a working px all round), which lifts a
+        # speck over the minimum area: the refined outline decides
+        if _area_mm2(plane, refined) < min_area_mm2:
+            continue
         regions.append((area_mm2, refined, touches, sharp))
     regions.sort(key=lambda r: -r[0])
     out = [
@@ -819,7 +902,9 @@ def _edge_offsets(
     edge whatever the blur. The edge is the outermost peak of R that climbs at least half
     the object/paper contrast (an object's wall, texture or print never lies outside its
     outline; a noise wiggle or a soft shadow never climbs that much in a pixel), located at
-    the centroid of its lobe. Returns (offsets, edge widths as 1-sigma in px).
+    the centroid of its lobe. Beyond the coarse outline (``OUTER_FREE_WORKING_PX``) a peak
+    must climb ``OUTER_MIN_RISE_FRACTION`` of the contrast: a faint edge's noise cannot lead
+    the outline out onto a penumbra's rise. Returns (offsets, edge widths as 1-sigma in px).
     """
     # neighbouring profiles are nearly parallel: averaging them along the outline halves the
     # noise before any edge is looked for
@@ -828,11 +913,18 @@ def _edge_offsets(
         ext = np.concatenate([o[-2:], o, o[:2]])
         o = sum(kern[i] * ext[i : i + len(o)] for i in range(5))
     inner = 2.5 * scale + 2.0
-    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok, inner)
+    outer = OUTER_FREE_WORKING_PX * scale
+    offset, width = _edge_pass(o, s, ds, max(1.0, 0.8 * scale), np.abs(contrast), ok, inner, outer)
     again = ok & ~np.isfinite(offset)
     if again.any():  # a blurred edge: a wider window
         o2, w2 = _edge_pass(
-            o[again], s, ds, max(2.0, 1.6 * scale), np.abs(contrast[again]), ok[again]
+            o[again],
+            s,
+            ds,
+            max(2.0, 1.6 * scale),
+            np.abs(contrast[again]),
+            ok[again],
+            outer_px=outer,
         )
         offset[again], width[again] = o2, w2
     return offset, width
@@ -846,6 +938,7 @@ def _edge_pass(
     contrast: np.ndarray,
     ok: np.ndarray,
     inner_px: float = 1e9,
+    outer_px: float = 1e9,
 ) -> tuple[np.ndarray, np.ndarray]:
     n, k = o.shape
     m = max(2, round(half_window_px / ds))
@@ -861,6 +954,8 @@ def _edge_pass(
     peak[:, 1:-1] = (
         (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:]) & (r[:, 1:-1] > need[:, None])
     )
+    # beyond the coarse outline's edge band only a clear step counts (see OUTER_FREE_WORKING_PX)
+    peak &= ~((s > outer_px)[None, :] & (r < OUTER_MIN_RISE_FRACTION * contrast[:, None]))
     has = peak.any(axis=1) & ok
     rows = np.arange(n)
     j = (k - 1) - np.argmax(peak[:, ::-1], axis=1)
