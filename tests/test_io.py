@@ -131,3 +131,15 @@ def test_refusals(tmp_path):
         decode_image(_png_bytes(np.zeros((300, 400), np.uint8)), max_pixels=100_000)
     with pytest.raises(ImageReadError, match="directory"):
         load_image(tmp_path)
+
+
+def test_real_phone_and_webcam_jpegs_decode_as_pillow_does(real_root):
+    """The real photos beside the project (an iPhone photo with EXIF, webcam frames, a phone
+    photo of a board) take the OpenCV path and come out as Pillow's exif_transpose gives them."""
+    paths = sorted(real_root.glob("*/*.jpg"))
+    assert paths
+    for path in paths:
+        data = path.read_bytes()
+        assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), 1) is not None, path.name
+        want = np.asarray(ImageOps.exif_transpose(Image.open(io.BytesIO(data))).convert("RGB"))
+        assert np.array_equal(load_image(path).pixels, want[:, :, ::-1]), path.name
