@@ -177,3 +177,21 @@ def test_stage_seconds_cover_the_measurement():
     total = sum(sec for _, sec in m.stage_seconds)
     assert all(sec >= 0 for _, sec in m.stage_seconds)
     assert m.seconds is not None and 0.9 * m.seconds <= total <= m.seconds
+
+
+def test_far_object_warning_gives_its_error_bar():
+    """An object far beyond the marker's reach is flagged, and the warning says how large its
+    95 % interval is there (the same as the object's own uncertainty)."""
+    import re
+
+    image, truth, _ = demo()
+    m = _measure(image, truth)
+    far = [o for o in m.objects if "outside_markers" in o.flags]
+    assert far
+    for o in far:
+        (w,) = [w for w in m.warnings if w.startswith(f"object {o.id} reaches")]
+        got = re.search(r"\(here ±([\d.]+) mm at 95 %\)", w)
+        assert got, w
+        assert o.sigma_mm is not None
+        want = 1.96 * max(o.sigma_mm.length_mm, o.sigma_mm.width_mm)
+        assert float(got.group(1)) == pytest.approx(want, abs=0.051)

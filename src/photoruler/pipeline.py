@@ -183,12 +183,15 @@ def _judge(
         flags: list[str] = []
         if o.touches_border:
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
+        sigma = object_uncertainty(o, plane)
         far = float(np.max(np.linalg.norm(o.contour_mm - centre, axis=1)))
         if far > 5.0 * radius and plane.method == "homography":
             flags.append("outside_markers")
             warnings.append(
                 f"object {o.id} reaches {far:.0f} mm from the marker, {far / radius:.0f}x the "
-                "marker's reach: errors grow with distance; use a bigger marker, several, or a mat"
+                "marker's reach: errors grow with distance (here "
+                f"±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %); use a bigger "
+                "marker, several, or a mat"
             )
         given = heights.get(o.id) if isinstance(heights, Mapping) else heights
         est = None
@@ -209,7 +212,6 @@ def _judge(
                     f"outline may read up to {100 * grow:.0f} % large; measure the footprint with "
                     f"--object-height {o.id}:{est:.0f} (or its true height)"
                 )
-        sigma = object_uncertainty(o, plane)
         out.append(replace(with_uncertainty(o, sigma, tuple(flags)), estimated_height_mm=est))
     if plane.pose is not None and worst_parallax > PARALLAX_WARN_FRACTION:
         src = plane.camera.focal_source if plane.camera else "assumed"
