@@ -250,3 +250,41 @@ def test_real_photos_with_large_markers_within_half_a_percent(real_root) -> None
         if photo.name.startswith("halcon"):  # 80 px markers, sharp industrial camera
             e = np.median(evaluate(photo, real_root, "edges").all_errors)
             assert e <= 0.005, f"{photo.name}: {100 * e:.2f} %"  # measured 0.37 and 0.30 %
+
+
+def test_large_photo_is_searched_one_halving_further_down_with_the_same_corners(monkeypatch):
+    """On a large photo whose marker is wide, the marker is found on a copy a quarter of the
+    usual search size, and its refined corners agree with the usual search's."""
+    import photoruler.markers as mk
+    from photoruler.imaging import Pyramid
+    from photoruler.synth import random_scene, render
+
+    scene = random_scene(501, "flat", image_size_px=(4000, 3000))
+    image, truth = render(scene, supersample=1)
+    ref = truth.markers[0]
+    pyr = Pyramid(image)
+    det = mk._detector(ref.dictionary, inverted=False, refinement="none")
+    corners, _, f = mk._coarse_search(det, pyr, 2.0)
+    assert corners is not None and f == pytest.approx(4.0)  # taken from the quarter copy
+    coarse = detect_markers(pyr, dictionary=ref.dictionary)
+    monkeypatch.setattr(mk, "COARSE_MIN_SIDE_PX", 1e9)  # never good enough: the usual search
+    usual = detect_markers(Pyramid(image), dictionary=ref.dictionary)
+    assert [d.id for d in coarse] == [d.id for d in usual]
+    for a, b in zip(coarse, usual, strict=True):
+        assert np.max(np.abs(a.corners_px - b.corners_px)) < 0.01
+    got = next(d for d in coarse if d.id == ref.id)
+    assert np.max(np.linalg.norm(got.corners_px - ref.corners_px, axis=1)) < 0.1
+
+
+def test_markers_too_small_one_halving_further_down_are_searched_as_usual():
+    import photoruler.markers as mk
+    from photoruler.imaging import Pyramid
+    from photoruler.synth import random_scene, render
+
+    scene = random_scene(3, "small_marker", image_size_px=(3840, 2160))  # a 74 px marker
+    image, truth = render(scene, supersample=1)
+    ref = truth.markers[0]
+    det = mk._detector(ref.dictionary, inverted=False, refinement="none")
+    assert mk._coarse_search(det, Pyramid(image), 2.0)[0] is None
+    dets = detect_markers(image, dictionary=ref.dictionary)
+    assert ref.id in [d.id for d in dets]

@@ -37,6 +37,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -71,6 +72,9 @@ _LOCK_ROUNDS = 3  # rounds of the pooled fit (the error, then the lines)
 _LOCK_STEPS = 20  # at most this many Newton steps per line
 _LOCK_TOL_PX = 1e-3  # a line whose step is smaller than this has converged
 DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this large
+# markers are first looked for one halving further down, and taken from there when every one
+# found is at least this wide there (px): 14 px, the least the detector reads, is 3.5x less
+COARSE_MIN_SIDE_PX = 48.0
 _DETECT_SLACK = 1.02  # ... give or take this factor, so that it is reached by halvings
 
 SURVEY_DICTIONARIES = (
@@ -123,6 +127,30 @@ def _search_halvings(shape: tuple[int, ...]) -> int:
     return max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))
 
 
+def _coarse_search(det: cv2.aruco.ArucoDetector, pyr: Pyramid, f: float) -> tuple[Any, Any, float]:
+    """Markers found one halving below the search size, when every one found there is at
+    least ``COARSE_MIN_SIDE_PX`` wide; else (None, None, f) and the search runs as usual.
+
+    A quarter of the pixels to search; the corners are refined at full resolution either
+    way. Any marker too small to be seen there is 3.5x smaller than the smallest one seen,
+    a distance ratio of 3.5 within one photo.
+    """
+    k = _search_halvings(pyr.base.shape) + 1
+    coarse = to_gray(pyr.level(k))
+    if min(coarse.shape[:2]) < 2 * COARSE_MIN_SIDE_PX:
+        return None, None, f
+    corners, ids, _ = det.detectMarkers(coarse)
+    if ids is None or len(ids) == 0:
+        return None, None, f
+    sides = [
+        float(np.min(np.linalg.norm(np.roll(c.reshape(4, 2), -1, 0) - c.reshape(4, 2), axis=1)))
+        for c in corners
+    ]
+    if min(sides) < COARSE_MIN_SIDE_PX:
+        return None, None, f
+    return corners, ids, pyr.base.shape[1] / coarse.shape[1]
+
+
 def _scaled(image: np.ndarray | Pyramid) -> tuple[np.ndarray, float]:
     """The gray search image, and the factor from its pixels to the full image's."""
     pyr = as_pyramid(image)
@@ -165,7 +193,11 @@ def detect_markers(
         # OpenCV's refiners need the full-resolution image to do their job.
         small, f = to_gray(full), 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
-    corners, found_ids, _ = det.detectMarkers(small)
+    corners, found_ids = None, None
+    if ours and f > 1.0:
+        corners, found_ids, f = _coarse_search(det, pyr, f)
+    if corners is None:
+        corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:
         small, f = to_gray(full), 1.0
         corners, found_ids, _ = det.detectMarkers(small)
