@@ -255,7 +255,7 @@ def _penumbra_runs(
     total = np.bincount(run_id).astype(np.float64)
     rim = votes >= PENUMBRA_RIM_FRACTION * np.maximum(total, 1)
     rim[0] = False
-    return np.asarray(rim[runs])
+    return np.asarray(np.take(rim, runs))
 
 
 def _region_means(labels: np.ndarray, diff: np.ndarray, n_lab: int) -> np.ndarray:
@@ -295,10 +295,12 @@ def _flooded(
     now_paper = np.zeros(int(labels.max()) + 1, bool)
     now_paper[list(paper_labels)] = True
     area = np.maximum(st0, 1).astype(np.float64)
-    in_paper = np.bincount(lab0.ravel(), weights=now_paper[labels].ravel(), minlength=n0) / area
+    in_paper = (
+        np.bincount(lab0.ravel(), weights=np.take(now_paper, labels).ravel(), minlength=n0) / area
+    )
     gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
     gone[0] = False
-    return np.asarray(gone[lab0])
+    return np.asarray(np.take(gone, lab0))
 
 
 def _split_at_paper_necks(
@@ -587,7 +589,8 @@ def segment_objects(
     rng = np.random.default_rng(0)
     seed_lut = np.zeros(n_lab, dtype=bool)
     seed_lut[list(paper_labels)] = True
-    seed_mask = seed_lut[labels] if paper_labels else np.ones((h, w), bool)
+    # np.take: a table lookup over an image of labels, twice as fast as indexing by it
+    seed_mask = np.take(seed_lut, labels) if paper_labels else np.ones((h, w), bool)
     coef, spread = _fit_paper_model(logimg, seed_mask, rng)
     tol = max(PAPER_TOLERANCE, 3.0 * spread)
     model = _model_image(coef, w, h)
@@ -635,7 +638,7 @@ def segment_objects(
     small_enough = areas >= min_region
     is_paper |= small_enough & (np.max(np.abs(means), axis=1) < tol)
     is_paper[0] = False
-    paper = is_paper[labels]
+    paper = np.take(is_paper, labels)
     paper &= marker_mask == 0
 
     # the sheet: convex hull of the paper around the marker (the table outside is not searched;
@@ -644,7 +647,7 @@ def segment_objects(
     # only pixels that look like paper themselves, and the largest solid piece of them: a
     # region that leaked into the table through a gap in the sheet's edge is cut off again
     pix_ok = _within_all(diff, 2.0 * tol)
-    big_mask = (big[labels] & pix_ok).astype(np.uint8)
+    big_mask = (np.take(big, labels) & pix_ok).astype(np.uint8)
     big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
     n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
     if n_b > 1:
