@@ -288,3 +288,28 @@ def test_markers_too_small_one_halving_further_down_are_searched_as_usual():
     assert mk._coarse_search(det, Pyramid(image), 2.0)[0] is None
     dets = detect_markers(image, dictionary=ref.dictionary)
     assert ref.id in [d.id for d in dets]
+
+
+def test_a_named_marker_missing_from_the_coarse_search_is_searched_for_as_usual():
+    """A marker 12x smaller than the one beside it is below the coarse copy's reach: it is
+    not reported by default (see COARSE_MIN_SIDE_PX), but found when it is the one asked for
+    (``--marker-id``)."""
+    import dataclasses
+
+    from photoruler.imaging import Pyramid
+    from photoruler.synth import random_scene, render
+    from photoruler.synth.scene import SceneMarker
+
+    scene = random_scene(501, "flat", image_size_px=(4000, 3000))
+    big = scene.markers[0]
+    tiny = SceneMarker(
+        dictionary=big.dictionary,
+        id=(big.id + 1) % 50,
+        size_mm=4.0,
+        tl_mm=(big.tl_mm[0] + big.size_mm + 15, big.tl_mm[1]),
+    )
+    image, _ = render(dataclasses.replace(scene, markers=(big, tiny)), supersample=1)
+    default = [d.id for d in detect_markers(Pyramid(image), dictionary=big.dictionary)]
+    asked = detect_markers(Pyramid(image), dictionary=big.dictionary, require_ids=[tiny.id])
+    assert default == [big.id]
+    assert sorted(d.id for d in asked) == sorted([big.id, tiny.id])

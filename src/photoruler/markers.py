@@ -166,6 +166,7 @@ def detect_markers(
     inverted: bool = False,
     refinement: str = "edges",
     ids: Sequence[int] | None = None,
+    require_ids: Sequence[int] | None = None,
 ) -> list[MarkerDetection]:
     """Find markers of one dictionary; ``[]`` when there are none.
 
@@ -179,6 +180,8 @@ def detect_markers(
             ``"contour"`` or ``"none"``. A detection's ``refinement`` says which was used
             (``"none"`` where ours could not fit).
         ids: keep only these ids.
+        require_ids: the coarser first search (see ``_coarse_search``) stands only when it
+            found these too (e.g. the reference the user named); else the usual search runs.
 
     Returns:
         Detections sorted by id, corners in full-image pixels.
@@ -195,7 +198,12 @@ def detect_markers(
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
     corners, found_ids = None, None
     if ours and f > 1.0:
-        corners, found_ids, f = _coarse_search(det, pyr, f)
+        corners, found_ids, f_c = _coarse_search(det, pyr, f)
+        need = {int(i) for i in (require_ids or ())}
+        if found_ids is not None and not need <= {int(i) for i in found_ids.ravel()}:
+            corners, found_ids = None, None  # a named marker not seen there: search as usual
+        elif found_ids is not None:
+            f = f_c
     if corners is None:
         corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:

@@ -76,6 +76,7 @@ def measure_image(
         dictionary=opts.dictionary,
         inverted=opts.inverted,
         refinement=opts.corner_refinement,
+        require_ids=ids,
     )
     if ids is not None and detections and not any(d.id in ids for d in detections):
         found = ", ".join(str(d.id) for d in detections)
