@@ -264,8 +264,8 @@ def test_large_photo_is_searched_one_halving_further_down_with_the_same_corners(
     ref = truth.markers[0]
     pyr = Pyramid(image)
     det = mk._detector(ref.dictionary, inverted=False, refinement="none")
-    corners, _, f = mk._coarse_search(det, pyr, 2.0)
-    assert corners is not None and f == pytest.approx(4.0)  # taken from the quarter copy
+    found = mk._coarse_search(det, pyr, None)
+    assert found is not None and found[2] == pytest.approx(4.0)  # taken from the quarter copy
     coarse = detect_markers(pyr, dictionary=ref.dictionary)
     monkeypatch.setattr(mk, "COARSE_MIN_SIDE_PX", 1e9)  # never good enough: the usual search
     usual = detect_markers(Pyramid(image), dictionary=ref.dictionary)
@@ -285,7 +285,7 @@ def test_markers_too_small_one_halving_further_down_are_searched_as_usual():
     image, truth = render(scene, supersample=1)
     ref = truth.markers[0]
     det = mk._detector(ref.dictionary, inverted=False, refinement="none")
-    assert mk._coarse_search(det, Pyramid(image), 2.0)[0] is None
+    assert mk._coarse_search(det, Pyramid(image), None) is None
     dets = detect_markers(image, dictionary=ref.dictionary)
     assert ref.id in [d.id for d in dets]
 

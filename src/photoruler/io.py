@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import io as _io
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from .config import DEFAULT_MAX_PIXELS
@@ -141,15 +143,15 @@ def decode_image(
     return LoadedImage(pixels=pixels, source=source, exif=exif)
 
 
-# EXIF orientation -> the OpenCV operations that undo it, as Pillow's exif_transpose does
-_ORIENT_OPS: dict[int, tuple[str, ...]] = {
-    2: ("flip_lr",),
-    3: ("rot180",),
-    4: ("flip_ud",),
-    5: ("transpose",),
-    6: ("rot90_cw",),
-    7: ("transpose", "rot180"),
-    8: ("rot90_ccw",),
+# EXIF orientation -> what undoes it, as Pillow's exif_transpose does
+_ORIENT: dict[int, Callable[[np.ndarray], np.ndarray]] = {
+    2: lambda a: cv2.flip(a, 1),
+    3: lambda a: cv2.rotate(a, cv2.ROTATE_180),
+    4: lambda a: cv2.flip(a, 0),
+    5: lambda a: cv2.transpose(a),
+    6: lambda a: cv2.rotate(a, cv2.ROTATE_90_CLOCKWISE),
+    7: lambda a: cv2.rotate(cv2.transpose(a), cv2.ROTATE_180),
+    8: lambda a: cv2.rotate(a, cv2.ROTATE_90_COUNTERCLOCKWISE),
 }
 
 
@@ -163,8 +165,6 @@ def _jpeg_pixels(data: bytes, img: Any, orientation: int) -> ImageArray | None:
     Only files ending in the end-of-image marker take this path, so a truncated file still
     gets Pillow's refusal.
     """
-    import cv2
-
     # MPO: a phone's JPEG with more pictures appended (depth map, gain map); the first is the photo
     if img.format not in ("JPEG", "MPO") or img.mode not in ("RGB", "L"):
         return None
@@ -175,19 +175,9 @@ def _jpeg_pixels(data: bytes, img: Any, orientation: int) -> ImageArray | None:
     )
     if arr is None or arr.shape[:2] != (img.size[1], img.size[0]):
         return None
-    for op in _ORIENT_OPS.get(orientation, ()):
-        if op == "flip_lr":
-            arr = cv2.flip(arr, 1)
-        elif op == "flip_ud":
-            arr = cv2.flip(arr, 0)
-        elif op == "rot180":
-            arr = cv2.rotate(arr, cv2.ROTATE_180)
-        elif op == "transpose":
-            arr = cv2.transpose(arr)
-        elif op == "rot90_cw":
-            arr = cv2.rotate(arr, cv2.ROTATE_90_CLOCKWISE)
-        else:
-            arr = cv2.rotate(arr, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    undo = _ORIENT.get(orientation)
+    if undo is not None:
+        arr = undo(arr)
     return np.ascontiguousarray(arr)
 
 

@@ -127,27 +127,31 @@ def _search_halvings(shape: tuple[int, ...]) -> int:
     return max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))
 
 
-def _coarse_search(det: cv2.aruco.ArucoDetector, pyr: Pyramid, f: float) -> tuple[Any, Any, float]:
-    """Markers found one halving below the search size, when every one found there is at
-    least ``COARSE_MIN_SIDE_PX`` wide; else (None, None, f) and the search runs as usual.
+def _coarse_search(
+    det: cv2.aruco.ArucoDetector, pyr: Pyramid, require_ids: Sequence[int] | None
+) -> tuple[Any, Any, float] | None:
+    """(corners, ids, factor to full-image pixels) of the markers found one halving below
+    the search size, when every one found there is at least ``COARSE_MIN_SIDE_PX`` wide and
+    every id of ``require_ids`` is among them; else None, and the search runs as usual.
 
     A quarter of the pixels to search; the corners are refined at full resolution either
     way. Any marker too small to be seen there is 3.5x smaller than the smallest one seen,
     a distance ratio of 3.5 within one photo.
     """
-    k = _search_halvings(pyr.base.shape) + 1
-    coarse = to_gray(pyr.level(k))
+    coarse = to_gray(pyr.level(_search_halvings(pyr.base.shape) + 1))
     if min(coarse.shape[:2]) < 2 * COARSE_MIN_SIDE_PX:
-        return None, None, f
+        return None
     corners, ids, _ = det.detectMarkers(coarse)
     if ids is None or len(ids) == 0:
-        return None, None, f
+        return None
+    if not {int(i) for i in (require_ids or ())} <= {int(i) for i in ids.ravel()}:
+        return None  # a marker the caller named is not seen there
     sides = [
         float(np.min(np.linalg.norm(np.roll(c.reshape(4, 2), -1, 0) - c.reshape(4, 2), axis=1)))
         for c in corners
     ]
     if min(sides) < COARSE_MIN_SIDE_PX:
-        return None, None, f
+        return None
     return corners, ids, pyr.base.shape[1] / coarse.shape[1]
 
 
@@ -196,15 +200,10 @@ def detect_markers(
         # OpenCV's refiners need the full-resolution image to do their job.
         small, f = to_gray(full), 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
-    corners, found_ids = None, None
-    if ours and f > 1.0:
-        corners, found_ids, f_c = _coarse_search(det, pyr, f)
-        need = {int(i) for i in (require_ids or ())}
-        if found_ids is not None and not need <= {int(i) for i in found_ids.ravel()}:
-            corners, found_ids = None, None  # a named marker not seen there: search as usual
-        elif found_ids is not None:
-            f = f_c
-    if corners is None:
+    coarse = _coarse_search(det, pyr, require_ids) if ours and f > 1.0 else None
+    if coarse is not None:
+        corners, found_ids, f = coarse
+    else:
         corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:
         small, f = to_gray(full), 1.0

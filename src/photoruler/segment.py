@@ -1007,24 +1007,27 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
     return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
 
 
-def _circular_min(v: np.ndarray, half: int) -> np.ndarray:
-    """Running minimum over ``2 half + 1`` points of a closed outline's values (any length)."""
+def _circular_windows(v: np.ndarray, half: int) -> np.ndarray:
+    """(n, 2 half + 1) windows of a closed outline's values, centred on each point (wrapping
+    round; any length)."""
     n = len(v)
-    idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
-    return np.asarray(v[idx].min(axis=1))
+    return np.asarray(v[(np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n])
+
+
+def _circular_min(v: np.ndarray, half: int) -> np.ndarray:
+    """Running minimum over ``2 half + 1`` points of a closed outline's values."""
+    return np.asarray(_circular_windows(v, half).min(axis=1))
 
 
 def _circular_median(v: np.ndarray, half: int, *, skip_nan: bool = False) -> np.ndarray:
     """Running median over ``2 half + 1`` points of a closed outline's values (NaNs left out
     with ``skip_nan``; an all-NaN window gives NaN)."""
-    n = len(v)
-    ext = np.concatenate([v[-half:], v, v[:half]])
-    win = np.lib.stride_tricks.sliding_window_view(ext, 2 * half + 1)
-    out = np.asarray(np.median(win, axis=1))[:n]
+    win = _circular_windows(v, half)
+    out = np.asarray(np.median(win, axis=1))
     if skip_nan:
         gaps = np.isnan(out)  # only windows holding a NaN: nanmedian is ~20x slower
         if gaps.any():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows
-                out[gaps] = np.nanmedian(win[:n][gaps], axis=1)
+                out[gaps] = np.nanmedian(win[gaps], axis=1)
     return out
