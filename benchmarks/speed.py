@@ -4,9 +4,10 @@
     python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
-photoruler's own loader (a JPEG straight into BGR by OpenCV's libjpeg-turbo, EXIF orientation;
-until 2026-12-12 it went through Pillow, whose two extra copies of the photo made decoding
-2.6x slower and every "x decode" figure look better);
+photoruler's own loader (a JPEG straight into BGR by simplejpeg's libjpeg-turbo, EXIF
+orientation; until 2026-12-12 it went through Pillow, whose two extra copies of the photo
+made decoding 2.6x slower and every "x decode" figure look better, then through OpenCV's
+imdecode, 1.5x slower than simplejpeg);
 "photoruler" is decode + the whole measurement (and its stages, from
 ``Measurement.stage_seconds``); "thesis" is decode + the thesis method. The
 three are timed in turn within every run, so that a slow spell of the machine hits all of

@@ -52,7 +52,7 @@ def test_exif_orientation_is_applied(tmp_path):
 @pytest.mark.parametrize("orientation", range(1, 9))
 @pytest.mark.parametrize("mode", ["RGB", "L"])
 def test_jpeg_fast_path_matches_pillow(orientation, mode):
-    """JPEGs are decoded by OpenCV straight into BGR; every EXIF orientation must come out as
+    """JPEGs are decoded by simplejpeg straight into BGR; every EXIF orientation must come out as
     Pillow's exif_transpose gives it, pixel for pixel (both decoders are libjpeg-turbo)."""
     rng = np.random.default_rng(orientation)
     rgb = (rng.random((45, 70, 3)) * 255).astype(np.uint8)
@@ -64,7 +64,7 @@ def test_jpeg_fast_path_matches_pillow(orientation, mode):
     im.save(buf, format="JPEG", exif=exif.tobytes(), quality=90)
     data = buf.getvalue()
     got = decode_image(data).pixels
-    assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), orientation) is not None
+    assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), orientation, "t") is not None
     ref = ImageOps.exif_transpose(Image.open(io.BytesIO(data))).convert("RGB")
     want = np.asarray(ref)[:, :, ::-1]
     assert got.shape == want.shape
@@ -82,7 +82,7 @@ def test_mpo_fast_path_decodes_the_first_picture():
     first.save(buf, format="MPO", save_all=True, append_images=[second])
     data = buf.getvalue()
     im = Image.open(io.BytesIO(data))
-    assert im.format == "MPO" and _jpeg_pixels(data, im, 1) is not None
+    assert im.format == "MPO" and _jpeg_pixels(data, im, 1, "t") is not None
     want = np.asarray(im.convert("RGB"))[:, :, ::-1]
     assert np.array_equal(decode_image(data).pixels, want)
 
@@ -96,6 +96,33 @@ def test_truncated_jpeg_is_refused_not_decoded_grey():
     for cut in (len(data) // 2, len(data) - 2):  # mid-scan, and just the end marker missing
         with pytest.raises(ImageReadError, match="truncated"):
             decode_image(data[:cut])
+
+
+def _noise_jpeg() -> bytes:
+    buf = io.BytesIO()
+    rng = np.random.default_rng(1)
+    Image.fromarray((rng.random((240, 320, 3)) * 255).astype(np.uint8)).save(buf, format="JPEG")
+    return buf.getvalue()
+
+
+def test_damaged_jpeg_is_refused_even_with_its_end_marker():
+    """Pillow and OpenCV decode these with grey or garbled rows and only libjpeg's line on
+    stderr: a half-synced photo would be measured."""
+    data = _noise_jpeg()
+    half = len(data) // 2
+    cut_and_closed = data[:half] + b"\xff\xd9"  # cut short, yet ending as a JPEG should
+    zeroed = data[:half] + bytes(2000) + data[half + 2000 :]  # entropy-coded data damaged
+    for bad in (cut_and_closed, zeroed):
+        with pytest.raises(ImageReadError, match=r"truncated or corrupt .*Corrupt JPEG data"):
+            decode_image(bad)
+
+
+def test_stray_bytes_before_the_end_marker_still_decode():
+    """Some cameras leave bytes before a marker: libjpeg warns, but every pixel is there."""
+    data = _noise_jpeg()
+    stray = data[:-2] + b"\x12\x34\x56" + data[-2:]
+    want = np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))[:, :, ::-1]
+    assert np.array_equal(decode_image(stray).pixels, want)
 
 
 def test_gray_rgba_and_16_bit():
@@ -140,6 +167,6 @@ def test_real_phone_and_webcam_jpegs_decode_as_pillow_does(real_root):
     assert paths
     for path in paths:
         data = path.read_bytes()
-        assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), 1) is not None, path.name
+        assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), 1, path.name) is not None, path.name
         want = np.asarray(ImageOps.exif_transpose(Image.open(io.BytesIO(data))).convert("RGB"))
         assert np.array_equal(load_image(path).pixels, want[:, :, ::-1]), path.name

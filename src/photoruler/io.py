@@ -1,7 +1,7 @@
 """Stage 1, load: decode a photo into an 8-bit BGR array with EXIF orientation applied.
 
-JPEG, PNG, TIFF, WebP and BMP through Pillow; HEIC/HEIF when the ``heic`` extra
-(pillow-heif) is installed. Grayscale, RGBA (composited on white), palette and 16-bit
+JPEG through simplejpeg (libjpeg-turbo, strict about damaged data); PNG, TIFF, WebP, BMP
+and unusual JPEGs through Pillow; HEIC/HEIF when the ``heic`` extra (pillow-heif) is installed. Grayscale, RGBA (composited on white), palette and 16-bit
 images are converted. Unreadable, truncated or absurdly large inputs raise ImageReadError.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io as _io
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -125,7 +126,7 @@ def decode_image(
     if w < 16 or h < 16:
         raise ImageReadError(f"image {source!r} is only {w}x{h} px; too small to measure")
     exif = _read_exif(img)
-    fast = _jpeg_pixels(data, img, exif.orientation)
+    fast = _jpeg_pixels(data, img, exif.orientation, source)
     if fast is not None:
         return LoadedImage(pixels=fast, source=source, exif=exif)
     try:
@@ -155,25 +156,51 @@ _ORIENT: dict[int, Callable[[np.ndarray], np.ndarray]] = {
 }
 
 
-def _jpeg_pixels(data: bytes, img: Any, orientation: int) -> ImageArray | None:
-    """A plain 8-bit JPEG decoded straight into BGR by OpenCV, or None for every other case
-    (which Pillow handles).
+# libjpeg's warnings that leave every pixel decoded: an unknown JFIF revision or Adobe colour
+# transform code, and a few stray bytes before a marker (some cameras write them; damaged
+# data read as valid codes leaves hundreds)
+_BENIGN_JPEG_WARNINGS = ("Warning:", "Unknown Adobe")
+_STRAY_BYTES = re.compile(r"(\d+) extraneous bytes before marker")
+_MAX_STRAY_BYTES = 64
+
+
+def _benign(reason: str) -> bool:
+    stray = _STRAY_BYTES.search(reason)
+    if stray is not None:
+        return int(stray.group(1)) <= _MAX_STRAY_BYTES
+    return any(w in reason for w in _BENIGN_JPEG_WARNINGS)
+
+
+def _jpeg_pixels(data: bytes, img: Any, orientation: int, source: str) -> ImageArray | None:
+    """A plain 8-bit JPEG decoded straight into BGR by simplejpeg, or None for every other
+    case (which Pillow handles); raise ImageReadError when pixels are missing or corrupt.
 
     Pillow's decode costs the same, but its pixels reach NumPy through two more copies of
     the photo (packing its 4-byte pixels, then reversing the channels): on a 12 MP photo
-    they took 100 of the loader's 165 ms. Both use libjpeg-turbo and give identical pixels.
-    Only files ending in the end-of-image marker take this path, so a truncated file still
-    gets Pillow's refusal.
+    they took 100 of the loader's 165 ms. OpenCV's imdecode, on its own libjpeg-turbo, took
+    60 ms against simplejpeg's 40 ms. All three give identical pixels. simplejpeg's strict
+    mode also reports what libjpeg only prints: a file cut short, or with its entropy-coded
+    data damaged, decodes with grey or garbled rows, and Pillow and OpenCV hand those back
+    without a word (a half-synced photo would be measured).
     """
+    import simplejpeg  # a small wheel; imported on first use, as Pillow is
+
     # MPO: a phone's JPEG with more pictures appended (depth map, gain map); the first is the photo
     if img.format not in ("JPEG", "MPO") or img.mode not in ("RGB", "L"):
         return None
-    if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
-        return None
-    arr = cv2.imdecode(
-        np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
-    )
-    if arr is None or arr.shape[:2] != (img.size[1], img.size[0]):
+    try:
+        arr = simplejpeg.decode_jpeg(data, colorspace="BGR", strict=True)
+    except ValueError as e:
+        reason = _one_line(e)
+        if _benign(reason):
+            arr = simplejpeg.decode_jpeg(data, colorspace="BGR", strict=False)
+        elif "JPEG" in reason:  # libjpeg's words for missing or damaged data
+            raise ImageReadError(
+                f"cannot read image {source!r}: the file is truncated or corrupt ({reason})"
+            ) from None
+        else:  # a JPEG simplejpeg does not decode (an unusual colour space): Pillow's turn
+            return None
+    if arr.shape[:2] != (img.size[1], img.size[0]):
         return None
     undo = _ORIENT.get(orientation)
     if undo is not None:
