@@ -235,3 +235,37 @@ def test_a_faint_edge_in_its_own_shadow_is_not_left_for_the_penumbras_rise() -> 
             )
         )
     assert max(worst) < 3.0, np.round(worst, 1)
+
+
+def test_a_blob_of_jpeg_ringing_on_the_coarse_outline_does_not_widen_the_object() -> None:
+    """lens scene 1012 (its camera profile given): beside a saturated yellow object's edge the
+    JPEG's chroma ringing leaves a patch of yellowish paper that the coarse mask took in.
+    The coarse outline's normals there were off by up to 90°; profiles crossing the edge aslant
+    put points 4 px onto the paper, and the 17.0 mm wide object read 18.6 mm (+9 %). Now
+    profiles of little contrast are filled from their neighbours and a second pass runs along
+    the refined outline's own normals."""
+    from photoruler.types import CameraModel
+
+    img, truth, scene = rendered(1012, "lens")
+    k = np.asarray(truth.camera.K, float)
+    camera = CameraModel(
+        focal_px=float(k[0, 0]),
+        principal_px=(float(k[0, 2]), float(k[1, 2])),
+        focal_source="profile",
+        distortion=tuple(float(v) for v in truth.camera.distortion),
+        name="synthetic",
+        aspect=float(k[1, 1] / k[0, 0]),
+    )
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=img, exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+        camera=camera,
+    )
+    objs = [t for t in truth.objects if not t.touches_border]
+    yellow = [(t, o) for t, o, _ in match(objs, m.objects) if t.name == "saturated_rounded_rect"]
+    assert len(yellow) == 1 and yellow[0][1] is not None
+    t, o = yellow[0]
+    assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.01)
+    assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01)

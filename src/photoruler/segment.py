@@ -29,7 +29,9 @@ Method (see the README's "How it works"):
 5. Each object's outline is refined at full resolution: along the outline's normal, the
    outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
    points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
-   low-contrast edge) are dropped and filled from the neighbours.
+   low-contrast edge) are dropped and filled from the neighbours. The refined outline is
+   refined once more along its own normals, which follow the edge where the coarse
+   outline's did not.
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ _FAR = 10  # points: straight stretches this far from any corner are smoothed ha
 WILD_OFFSET_WORKING_PX = 1.5
 WILD_HALF_POINTS = 5
 _ROWAVG = True  # average neighbouring profiles before looking for the edge
+_LOW_CONTRAST_FRACTION = 0.3  # of the outline's median contrast: a profile crossed no edge
+_LOW_CONTRAST_MAX_POINTS = 24  # in a run at most this long (~1 working px apart): a blob's flank
 _PEAK_FRACTION = 0.4  # gradient peaks weaker than this fraction of the strongest are not edges
 # A soft shadow's penumbra (millimetres wide) keeps its gradient when it is averaged over a
 # box this wide (working px); a step blurred by the lens (~1 px) keeps under half of it.
@@ -703,6 +707,10 @@ def segment_objects(
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
+        # once more, along the refined outline's own normals (see refine_outline)
+        refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False)
+        if _area_mm2(plane, refined) < min_area_mm2:
+            continue
         regions.append((area_mm2, refined, touches, sharp))
     regions.sort(key=lambda r: -r[0])
     out = [
@@ -812,13 +820,22 @@ def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
 
 
 def refine_outline(
-    image: np.ndarray, pts_px: FloatArray, *, scale: float
+    image: np.ndarray, pts_px: FloatArray, *, scale: float, from_coarse: bool = True
 ) -> tuple[FloatArray, float]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
     ``pts_px`` is a closed outline (full-resolution pixels) found on an image ``scale`` times
     smaller, lying up to ~2 working pixels outside the edge. Returns the refined outline and
     the median edge width (10-90 %, in px).
+
+    The segmentation runs it twice: first from the coarse outline, then (``from_coarse``
+    False) from its result. The coarse outline follows the working copy's pixel steps and
+    any blob its mask took in (a patch of JPEG ringing beside a saturated edge, a speck):
+    there its normals are off by tens of degrees, and a profile crossing the edge aslant, its
+    paper level read on the blob, puts the point up to a few px off the edge (+9 % on a 17 mm
+    wide object). In the first pass a short run of such profiles, whose own contrast is under
+    ``_LOW_CONTRAST_FRACTION`` of the outline's median, crossed no edge of the object and is
+    filled from its neighbours; the second pass runs along normals that follow the edge.
     """
     pts = _smooth_closed(np.asarray(pts_px, float), 1.0)
     n = len(pts)
@@ -845,6 +862,11 @@ def refine_outline(
     # orient every profile so that it rises from the object to the paper
     o = p_sel * np.sign(-c_sel)[:, None]
     ok = np.abs(rel[rows, ch]) > 0.05
+    if from_coarse and ok.any():
+        low = ok & (np.abs(c_sel) < _LOW_CONTRAST_FRACTION * np.median(np.abs(c_sel[ok])))
+        # only short runs: a long one is a real edge of less contrast (against the table
+        # beyond the sheet's edge, or in a shadow)
+        ok &= ~_short_runs(low, _LOW_CONTRAST_MAX_POINTS)
     offset, width = _edge_offsets(o, s, ds, scale, c_sel, ok)
     good = np.isfinite(offset)
     # a run of points that jumped outwards onto noise or a penumbra's rise, away from its
@@ -1005,6 +1027,22 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
     k /= k.sum()
     ext = np.concatenate([v[-r:], v, v[:r]])
     return np.asarray(np.convolve(ext, k, mode="valid"))[:n]
+
+
+def _short_runs(mask: np.ndarray, max_len: int) -> np.ndarray:
+    """The True runs of a circular boolean sequence that are at most ``max_len`` long."""
+    n = len(mask)
+    if mask.all() or not mask.any():
+        return np.zeros(n, bool) if n > max_len or not mask.any() else mask.copy()
+    shift = int(np.argmin(mask))  # start the sequence on a False
+    m = np.roll(mask, -shift).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], m, [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    out = np.zeros(n, bool)
+    for a, b in zip(starts, ends, strict=True):
+        if b - a <= max_len:
+            out[a:b] = True
+    return np.roll(out, shift)
 
 
 def _circular_windows(v: np.ndarray, half: int) -> np.ndarray:
