@@ -850,8 +850,8 @@ def refine_outline(
     samp = cv2.remap(image, mx, my, _PROFILE_INTERP, borderMode=cv2.BORDER_REPLICATE)
     lin = samp.reshape(n, len(s), -1).astype(np.float64)
     q = max(2, round(1.0 * scale / ds))
-    outside = np.median(lin[:, -q:, :], axis=1)  # (n, 3)
-    inside = np.median(lin[:, :q, :], axis=1)
+    outside = _median_rows(lin[:, -q:, :])  # (n, 3)
+    inside = _median_rows(lin[:, :q, :])
     # the channel with the largest relative contrast decides; the crossing itself is found in
     # linear intensity, where a blurred or anti-aliased step crosses 50 % exactly at the edge
     rel = np.log(inside + _LOG_OFFSET) - np.log(outside + _LOG_OFFSET)
@@ -1045,6 +1045,15 @@ def _short_runs(mask: np.ndarray, max_len: int) -> np.ndarray:
     return np.roll(out, shift)
 
 
+def _median_rows(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=1)``, the same values (NaN where a row holds one), by sorting:
+    several times faster over short rows."""
+    srt = np.sort(a, axis=1)
+    k = srt.shape[1]
+    mid = srt[:, k // 2] if k % 2 else 0.5 * (srt[:, k // 2 - 1] + srt[:, k // 2])
+    return np.where(np.isnan(srt[:, -1]), np.nan, mid)  # NaNs sort last
+
+
 def _circular_windows(v: np.ndarray, half: int) -> np.ndarray:
     """(n, 2 half + 1) windows of a closed outline's values, centred on each point (wrapping
     round; any length)."""
@@ -1061,7 +1070,7 @@ def _circular_median(v: np.ndarray, half: int, *, skip_nan: bool = False) -> np.
     """Running median over ``2 half + 1`` points of a closed outline's values (NaNs left out
     with ``skip_nan``; an all-NaN window gives NaN)."""
     win = _circular_windows(v, half)
-    out = np.asarray(np.median(win, axis=1))
+    out = _median_rows(win)
     if skip_nan:
         gaps = np.isnan(out)  # only windows holding a NaN: nanmedian is ~20x slower
         if gaps.any():
