@@ -20,7 +20,7 @@ def _edges_of(img: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     logimg = seg._log_image(np.repeat(img[..., None], 3, axis=2))
     dx, dy, mag, gx, gy = seg._gradients(logimg)
     edges = cv2.Canny(dx, dy, seg.CANNY_LOW * 1000, seg.CANNY_HIGH * 1000, L2gradient=True)
-    runs, sharp = seg._soft_edges(edges, gx, gy, mag, np.ones(edges.shape, bool))
+    runs, sharp, _ = seg._soft_edges(edges, gx, gy, mag, np.ones(edges.shape, bool))
     return edges, runs, sharp, mag
 
 
@@ -81,6 +81,9 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (10016, "light_grey"),  # print across a pointed end's outline
         (10008, "light_grey"),  # low contrast: refined points jump out onto noise
         (1006, "clutter"),  # a rect's corner 1 mm from a pen's end: both were one blob
+        (1011, "shadows"),  # a light-grey circle as bright as the shadowed paper: no edges
+        (1015, "light_grey"),  # light texture patches reach the outline: the paper flooded it
+        (1007, "thick"),  # a light-grey circle's outline open where its crescent shadow ends
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:
@@ -235,3 +238,47 @@ def test_a_faint_edge_in_its_own_shadow_is_not_left_for_the_penumbras_rise() -> 
             )
         )
     assert max(worst) < 3.0, np.round(worst, 1)
+
+
+def test_a_faint_outline_with_a_gap_is_closed_by_its_hull_and_a_penumbra_is_not() -> None:
+    """A light disc on a shadow's gradient, its outline a step of 5 % (no Canny edge) with a
+    stretch of no contrast at all, is found; a soft shadow of the same depth alone is not."""
+    h, w = 260, 320
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    r = np.hypot(xx - 160, yy - 130)
+    shade = 1.0 - 0.25 * np.clip(1.2 - r / 90.0, 0, 1)  # a soft shadow, deepest at the centre
+    disc = np.clip(60.5 - r, 0, 1)  # anti-aliased disc of radius 60 px
+    # the disc is 5 % lighter than the shadowed paper beside it, except across a 20-degree
+    # stretch where it is just as bright
+    ang = np.degrees(np.arctan2(yy - 130, xx - 160))
+    step = np.where(np.abs(ang - 150) < 10, 0.0, 0.05)
+    flat = PAPER * shade
+    lit = flat * (1.0 + step * disc)
+    rng = np.random.default_rng(3)
+    for img, found in ((lit, True), (flat, False)):
+        noisy = np.clip(cv2.GaussianBlur(img, (0, 0), 0.8) + rng.normal(0, 0.6, img.shape), 0, 255)
+        logimg = seg._log_image(np.repeat(noisy.astype(np.uint8)[..., None], 3, axis=2))
+        dx, dy, mag, gx, gy = seg._gradients(logimg)
+        edges = cv2.Canny(dx, dy, seg.CANNY_LOW * 1000, seg.CANNY_HIGH * 1000, L2gradient=True)
+        _, _, excess = seg._soft_edges(edges, gx, gy, mag, np.ones(edges.shape, bool))
+        # against the paper model: the lit paper (the fit trims shadows)
+        diff = (logimg - np.float32(np.log(PAPER + seg._LOG_OFFSET))).astype(np.float32)
+        paper = np.ones((h, w), bool)  # the paper flooded everything
+        seeds = np.array([[5, 5], [w - 6, 5]])
+        out = seg._faint_objects(edges, excess, gx, gy, mag, paper, diff, 0.065, seeds, 400, 8.0)
+        assert bool(out[130, 160]) is found
+        if found:  # the disc, not its shadow
+            assert not out[130, 160 + 80] and not out[130 - 80, 160]
+
+
+def test_a_faint_object_fading_into_its_own_penumbra_is_not_reported_wide() -> None:
+    """Shadows seed 30019: a light-grey pen whose long side fades into its own shadow's
+    penumbra (its faint outline a step beside a ramp) read 14 % wide when found by that outline;
+    it stays lost, and the objects reported are measured within 1.5 %."""
+    truth, m = _measured(30019, "shadows")
+    objs = [t for t in truth.objects if not t.touches_border and t.name != "light_grey_pen"]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
+        assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
+        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name

@@ -86,12 +86,51 @@ SOFT_MIN_RUN_PX = 8  # soft runs shorter than this (working px) stay: an outline
 # outermost-peak rule (the outline swelled by up to 9 px there).
 OUTER_FREE_WORKING_PX = 0.5
 OUTER_MIN_RISE_FRACTION = 0.5
+# An outline with an edge found at fewer than this fraction of its points (an object nearly as
+# bright as the paper beside it, found by its faint outline) is not refined: the coarse outline
+# is moved in by COARSE_INSET_WORKING_PX, the edge band's usual width (see above)
+REFINE_MIN_GOOD_FRACTION = 0.25
+COARSE_INSET_WORKING_PX = 1.0
 # Two objects a few working px apart are joined by their edge bands (the gap closing and the
 # band's width fill the paper between them). They are cut apart where the join is a neck (the
 # paper-coloured band pixels and one px more) no longer than this fraction of the narrower
 # piece's width, as where a corner touches a pen's end; a cut across one object (a light stripe
 # of its texture) is as long as the object is wide there, and stays.
 NECK_MAX_WIDTH_FRACTION = 0.5
+# Faint outlines: an object as bright as the (shadowed) paper around it has too little contrast
+# for CANNY_LOW along much of its outline (or its light texture meets the paper), and the paper
+# floods it. Near the paper, Canny runs a second time on the step excess (the gradient less its
+# box average, as for SOFT_EXCESS): a step keeps most of its gradient there, a penumbra or
+# shading none. Sobel-of-log units: the thresholds (hysteresis, high and low)...
+FAINT_HIGH = 0.04
+FAINT_LOW = 0.018
+# ... or, where the photo is noisier, this many times the paper's step excess at this
+# percentile (plain paper: 0.008-0.026 on the benchmark's photos)
+FAINT_NOISE_MULT = 3.0
+FAINT_NOISE_PERCENTILE = 90
+# working px around a blob of not paper-coloured pixels (and half its size) that its outline
+# is looked for in
+FAINT_BOX_PAD_PX = 24
+# a group of edge chains (old and faint, within HULL_GROUP_PX working px of each other) is looked
+# at when it holds this many faint edge px off the old edges
+FAINT_MIN_FRESH_PX = 10
+HULL_GROUP_PX = 9
+# the group's convex hull closes its outline when the edges lie within 2 px of at least this
+# fraction of the hull's outline, and no uncovered stretch is longer than HULL_MAX_GAP of it (a
+# sheet's edge or a scatter of noise chains leaves long stretches open)
+HULL_MIN_COVER = 0.6
+HULL_MAX_GAP = 0.15
+HULL_BRIDGE_OVERLAP_PX = 3  # hull samples (~px) of covered outline a bridge takes in either side
+# of the hull's inside (and of a region it cuts out) that must have been paper: objects found
+# already are left as they are
+FAINT_MIN_OLD_PAPER = 0.5
+# An object found by its faint outline alone must be a step all round, not a step beside a ramp:
+# a step blurred by the lens keeps about this share of its gradient as step excess (0.57-0.62 on
+# the benchmark's objects; noise raises it on a faint outline, 0.8), less where a light object's
+# edge fades into its own shadow's penumbra (0.5). There the penumbra's rise beside the edge is
+# larger than the edge's own step, the refinement cannot place the edge, and the object would be
+# measured up to 14 % wide (shadows seed 30019's pen): it stays lost
+FAINT_MIN_STEP_SHARE = 0.6
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,9 +200,10 @@ def _gradients(
 
 def _soft_edges(
     edges: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray, where: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The runs of edge pixels that are soft ramps (a penumbra), not blurred steps, as labels
-    (0: none), and the mask of all pixels on a sharp, strong step (for bridging gaps).
+    (0: none), the mask of all pixels on a sharp, strong step (for bridging gaps), and every
+    pixel's step excess (its gradient less the box-averaged one).
 
     The gradient averaged over a box of ``SOFT_BOX_PX`` (the gradient at a coarser scale) keeps
     nearly all of a ramp's fine-scale gradient when the ramp is wider than the box, but only a
@@ -181,7 +221,7 @@ def _soft_edges(
     soft = excess[ys, xs] < SOFT_EXCESS
     ys, xs = ys[soft], xs[soft]
     if len(xs) == 0:
-        return runs, sharp
+        return runs, sharp, excess
     # a penumbra is soft all along; a few soft pixels in a chain are noise or a corner. Runs
     # are counted with their neighbours a pixel apart (noise breaks a penumbra's run), on the
     # soft pixels' bounding box only
@@ -195,7 +235,7 @@ def _soft_edges(
     long_run[0] = False
     keep = long_run[run_id]
     runs[ys[keep], xs[keep]] = run_id[keep]
-    return runs, sharp
+    return runs, sharp, excess
 
 
 def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
@@ -360,6 +400,244 @@ def _split_at_paper_necks(
                 out = obj.copy()
             out[sl][border] = 0
     return out
+
+
+def _faint_objects(
+    edges: np.ndarray,
+    excess: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    mag: np.ndarray,
+    paper: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    seeds: np.ndarray,
+    min_px: int,
+    wide_half_px: float,
+) -> np.ndarray:
+    """Mask of the objects the paper flooded through gaps in their faint outlines.
+
+    Such an object is a blob of pixels inside the paper that are not paper-coloured (so is a
+    shadow): only the bounding boxes of blobs of at least ``min_px`` are searched (see
+    ``_faint_in_box``), so that a photo with none costs a colour test and a labelling.
+    """
+    h, w = paper.shape
+    out = np.zeros((h, w), bool)
+    # at a quarter of the resolution (a sixteenth of the cost: the boxes are generous anyway).
+    # Each blob's box is grown by half its size (its light parts may reach the outline) and
+    # overlapping boxes are merged, so that an object's edge chains lie inside one box, clear
+    # of its border
+    odd = (paper[::4, ::4] & ~_within_all(diff[::4, ::4], tol)).view(np.uint8)
+    n, _, st, _ = cv2.connectedComponentsWithStats(odd, connectivity=8)
+    boxes = np.zeros(odd.shape, np.uint8)
+    for x0, y0, bw, bh, area in st[1:]:
+        if 16 * area >= min_px:
+            pad = FAINT_BOX_PAD_PX // 4 + max(bw, bh) // 2
+            boxes[max(0, y0 - pad) : y0 + bh + pad, max(0, x0 - pad) : x0 + bw + pad] = 1
+    n, _, st, _ = cv2.connectedComponentsWithStats(boxes, connectivity=4)
+    if n < 2:
+        return out
+    noise = float(np.percentile(excess[::4, ::4][paper[::4, ::4]], FAINT_NOISE_PERCENTILE))
+    high = max(FAINT_HIGH, FAINT_NOISE_MULT * noise)
+    for x0, y0, bw, bh, _ in 4 * st[1:]:
+        sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
+        out[sl] |= _faint_in_box(
+            edges[sl],
+            excess[sl],
+            gx[sl],
+            gy[sl],
+            mag[sl],
+            paper[sl],
+            diff[sl],
+            tol,
+            seeds - [x0, y0],
+            min_px,
+            wide_half_px,
+            high,
+        )
+    return out
+
+
+def _faint_in_box(
+    edges: np.ndarray,
+    excess: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    mag: np.ndarray,
+    paper: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    seeds: np.ndarray,
+    min_px: int,
+    wide_half_px: float,
+    high: float,
+) -> np.ndarray:
+    """``_faint_objects`` in one box: its arrays' crops (seeds shifted), Canny's ``high``.
+
+    Canny runs a second time, on the step excess (see ``FAINT_HIGH``), with thresholds above
+    the paper's own excess noise; only near the paper. Each group of edge chains (the old and
+    the faint ones, a few px apart) that holds faint pixels off the old edges is looked at in
+    its bounding box: where the chains cover most of their convex hull's outline with no long
+    gap, the hull's outline closes them (an object's outline may fade where its light texture
+    meets the paper). The regions so cut out of the paper that are wide, mostly paper before,
+    not paper-coloured, and clear of the box's border (and of the marker's quiet zone) are the
+    objects; with their edge band.
+    """
+    h, w = paper.shape
+    out = np.zeros((h, w), bool)
+    low = high * (FAINT_LOW / FAINT_HIGH)
+    # the gradient scaled down to the step excess: a penumbra's ramp has none
+    near = cv2.dilate(paper.view(np.uint8), np.ones((5, 5), np.uint8))
+    ratio = cv2.divide(excess, cv2.max(mag, 1e-9), scale=1000.0)  # x1000: Canny's int16 units
+    cv2.threshold(ratio, 1000.0, 1000.0, cv2.THRESH_TRUNC, dst=ratio)
+    cv2.max(ratio, 0.0, dst=ratio)
+    np.multiply(ratio, near, out=ratio)  # nothing to trace off the paper (quick over zeros)
+    sdx = cv2.multiply(gx, ratio).astype(np.int16)
+    sdy = cv2.multiply(gy, ratio).astype(np.int16)
+    fe = cv2.Canny(sdx, sdy, low * 1000, high * 1000, L2gradient=True)
+    fe = cv2.bitwise_and(fe, fe, mask=near)
+    fresh = (fe > 0) & (cv2.dilate(edges, np.ones((3, 3), np.uint8)) == 0)
+    if int(np.count_nonzero(fresh)) < FAINT_MIN_FRESH_PX:
+        return out
+    comb = edges | fe
+    on = cv2.morphologyEx(
+        (comb > 0).view(np.uint8) & near,
+        cv2.MORPH_CLOSE,
+        cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP)),
+    )
+    # the groups: labelled at half resolution (a 2x2 maximum), where the labelling costs a
+    # quarter; a group's chains lie within HULL_GROUP_PX of each other
+    half = np.ascontiguousarray(cv2.dilate(on, np.ones((2, 2), np.uint8), anchor=(0, 0))[::2, ::2])
+    g = HULL_GROUP_PX // 2
+    grp = cv2.dilate(half, np.ones((g, g), np.uint8))
+    n, lab_half, st, _ = cv2.connectedComponentsWithStats(grp, connectivity=8)
+    fy, fx = _nonzero_yx(fresh)
+    fresh_count = np.bincount(lab_half[fy // 2, fx // 2], minlength=n)
+    k = 2 * int(np.ceil(wide_half_px)) + 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    pad = HULL_GROUP_PX
+    for i in np.nonzero(fresh_count >= FAINT_MIN_FRESH_PX)[0]:
+        if i == 0:
+            continue
+        x0, y0, bw, bh = (2 * int(v) for v in st[i, :4])
+        if bw * bh < min_px or min(bw, bh) < k:
+            continue
+        xa, ya = max(0, x0 - pad), max(0, y0 - pad)
+        xb, yb = min(w, x0 + bw + pad), min(h, y0 + bh + pad)
+        sl = np.s_[ya:yb, xa:xb]
+        if paper[sl].mean() < FAINT_MIN_OLD_PAPER:
+            continue  # an object found already, with a faint chain on it
+        cut = comb[sl].copy()
+        in_grp = lab_half[ya // 2 : (yb + 1) // 2, xa // 2 : (xb + 1) // 2] == i
+        in_grp = np.repeat(np.repeat(in_grp, 2, axis=0), 2, axis=1)
+        oy, ox = ya - 2 * (ya // 2), xa - 2 * (xa // 2)
+        in_grp = in_grp[oy : oy + yb - ya, ox : ox + xb - xa]
+        mine = (in_grp & (on[sl] > 0)).astype(np.uint8)
+        # the faint chains may close an outline themselves: the regions are looked at either way
+        _close_by_hull(cut, mine, on[sl], paper[sl], min_px, disc)
+        n2, lab2, areas2, band2 = _regions(cut)
+        border = np.unique(np.concatenate([lab2[0], lab2[-1], lab2[:, 0], lab2[:, -1]]))
+        means = _region_means(lab2, diff[sl], n2)
+        coloured = np.max(np.abs(means), axis=1) >= tol
+        old = np.bincount(lab2.ravel(), weights=paper[sl].ravel(), minlength=n2)
+        wide = _wide_regions(lab2, band2, n2, wide_half_px)
+        acc = coloured & (old >= FAINT_MIN_OLD_PAPER * areas2) & wide & (areas2 >= min_px)
+        acc[0] = False
+        acc[border] = False
+        sx, sy = seeds[:, 0] - xa, seeds[:, 1] - ya
+        inside = (sx >= 0) & (sy >= 0) & (sx < xb - xa) & (sy < yb - ya)
+        acc[lab2[sy[inside], sx[inside]]] = False
+        if not acc.any():
+            continue
+        got = np.take(acc, lab2)
+        grown = cv2.dilate(got.view(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        out[sl] |= got | (grown & (band2 > 0))
+    return out
+
+
+def _faint_outline(mag: np.ndarray, exc: np.ndarray, on_faint: np.ndarray) -> bool:
+    """Is an outline too weak for ``MIN_OUTLINE_EDGE`` (``mag``: the gradient near its points)
+    a faint object's? Mostly on the faint objects' mask (``on_faint``), a step (``exc``: the
+    step excess) of at least ``FAINT_HIGH``, and a step all round (``FAINT_MIN_STEP_SHARE``)."""
+    return bool(
+        np.mean(on_faint) > 0.5
+        and np.median(exc) >= FAINT_HIGH
+        and np.median(exc / np.maximum(mag, 1e-9)) >= FAINT_MIN_STEP_SHARE
+    )
+
+
+def _longest_false_run(hit: np.ndarray) -> int:
+    """Longest circular run of False in a 1-D bool array."""
+    if hit.all():
+        return 0
+    if not hit.any():
+        return len(hit)
+    k = int(np.argmax(hit))
+    h2 = np.roll(hit, -k)  # starts with True: no run wraps around
+    idx = np.flatnonzero(np.concatenate([h2, [True]]))
+    return int(np.max(np.diff(idx)) - 1)
+
+
+def _close_by_hull(
+    cut: np.ndarray,
+    mine: np.ndarray,
+    on: np.ndarray,
+    paper: np.ndarray,
+    min_px: int,
+    disc: np.ndarray,
+) -> None:
+    """Draw the convex hull of the chains ``mine`` into ``cut`` (in place) where the edges
+    ``on`` cover at least ``HULL_MIN_COVER`` of the hull's outline, with no uncovered stretch
+    over ``HULL_MAX_GAP`` of it, and the hull (less ``disc``'s radius) was mostly paper."""
+    pts = cv2.findNonZero(mine)
+    if pts is None:
+        return
+    hull = cv2.convexHull(pts)
+    if cv2.contourArea(hull) < min_px:
+        return
+    bh, bw = mine.shape
+    hp = hull.reshape(-1, 2).astype(np.float64)
+    seg = np.roll(hp, -1, axis=0) - hp
+    seg_len = np.linalg.norm(seg, axis=1)
+    per = float(seg_len.sum())
+    steps = [
+        hp[j] + np.arange(int(np.ceil(seg_len[j])))[:, None] / np.ceil(seg_len[j]) * seg[j]
+        for j in range(len(hp))
+        if seg_len[j] > 0
+    ]
+    if not steps:
+        return
+    sp = np.rint(np.concatenate(steps)).astype(int)
+    sp[:, 0] = np.clip(sp[:, 0], 0, bw - 1)
+    sp[:, 1] = np.clip(sp[:, 1], 0, bh - 1)
+    any_near = cv2.dilate(on, np.ones((5, 5), np.uint8))
+    hit = any_near[sp[:, 1], sp[:, 0]] > 0
+    gap = _longest_false_run(hit) * per / len(hit)
+    if hit.mean() < HULL_MIN_COVER or gap > HULL_MAX_GAP * per:
+        return
+    fill = np.zeros_like(mine)
+    cv2.fillPoly(fill, [hull], 1)
+    inner = cv2.erode(fill, disc) > 0
+    if not inner.any() or paper[inner].mean() < FAINT_MIN_OLD_PAPER:
+        return
+    # only the stretches of the hull over the gaps are drawn (with HULL_BRIDGE_OVERLAP_PX of
+    # the covered outline either side, so that they meet the chains): where the chains are,
+    # they are the outline
+    m = len(hit)
+    gaps = ~hit
+    span = gaps.copy()
+    for d in range(1, HULL_BRIDGE_OVERLAP_PX + 1):
+        span |= np.roll(gaps, d) | np.roll(gaps, -d)
+    if span.all():
+        cv2.polylines(cut, [hull], True, 255, 1)
+        return
+    start = int(np.argmin(span))  # a covered sample: no stretch wraps around from here
+    order = (start + np.arange(m)) % m
+    on_gap = span[order].astype(np.int8)
+    edges_at = np.flatnonzero(np.diff(np.concatenate([[0], on_gap, [0]])))
+    for a, b in zip(edges_at[::2], edges_at[1::2], strict=True):
+        piece = sp[order[a:b]].astype(np.int32)
+        cv2.polylines(cut, [piece], False, 255, 1)
 
 
 def _paper_labels(labels: np.ndarray, areas: np.ndarray, seeds: np.ndarray) -> set[int]:
@@ -602,7 +880,7 @@ def segment_objects(
     # looked at (the table's texture around the sheet has thousands of loose ends)
     side_px = 2 * _GAP + 1
     near_paper = cv2.dilate(seed_mask.view(np.uint8), np.ones((side_px, side_px), np.uint8)) > 0
-    runs, steps = _soft_edges(edges, gx, gy, mag, near_paper)
+    runs, steps, excess = _soft_edges(edges, gx, gy, mag, near_paper)
     band_half_px = SHADOW_BAND_HALF_WIDTH_MM / (plane.mm_per_px * f)
     rim = _penumbra_runs(runs, labels, band, seed_lut, gx, gy, mag, band_half_px)
     first = (n_lab, labels, areas, band)
@@ -666,6 +944,13 @@ def segment_objects(
     else:
         sheet[:] = 1
 
+    # objects the paper flooded through the gaps in their faint outlines
+    min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
+    faint = _faint_objects(
+        edges, excess, gx, gy, mag, paper, diff, tol, seeds, min_piece_px, band_half_px
+    )
+    paper &= ~faint
+
     if search_polygon_mm is not None:
         area = np.zeros((h, w), np.uint8)
         poly = to_small(plane.to_image(_densify(np.asarray(search_polygon_mm, float), 5.0)))
@@ -674,14 +959,18 @@ def segment_objects(
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
-    min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px))
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
-    # an object is enclosed by real edges; a blob cut out of a shadow by noise is not
+    # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
+    # object found by its faint outline: see _faint_outline)
     mag_near = cv2.dilate(mag, np.ones((5, 5), np.uint8))
+    found_faint = bool(faint.any())
+    if found_faint:  # rare: only then the extra images
+        exc_near = cv2.dilate(excess, np.ones((5, 5), np.uint8))
+        faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
     regions: list[tuple[float, FloatArray, bool, float]] = []
     border = 2
@@ -693,7 +982,13 @@ def segment_objects(
         if area_mm2 < min_area_mm2:
             continue
         ci = np.clip(np.round(pts_small).astype(int), 0, [w - 1, h - 1])
-        if float(np.median(mag_near[ci[:, 1], ci[:, 0]])) < MIN_OUTLINE_EDGE:
+        mag_line = mag_near[ci[:, 1], ci[:, 0]]
+        if float(np.median(mag_line)) < MIN_OUTLINE_EDGE and not (
+            found_faint
+            and _faint_outline(
+                mag_line, exc_near[ci[:, 1], ci[:, 0]], faint_near[ci[:, 1], ci[:, 0]]
+            )
+        ):
             continue
         x0, y0 = pts_small.min(axis=0)
         x1, y1 = pts_small.max(axis=0)
@@ -853,8 +1148,10 @@ def refine_outline(
     if good.sum() >= 2 * WILD_HALF_POINTS + 1:
         ref = _circular_median(offset, WILD_HALF_POINTS, skip_nan=True)
         good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
-    if good.sum() < 3:
-        return np.asarray(pts_px, float), float(scale)
+    if good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
+        # too faint to refine (an object nearly as bright as the paper beside it): the coarse
+        # outline, moved in by the edge band's usual width
+        return pts - COARSE_INSET_WORKING_PX * scale * normal, float(scale)
     # fill failed points from their neighbours (circularly)
     idx = np.arange(n)
     failed = ~good
