@@ -282,3 +282,15 @@ def test_a_faint_object_fading_into_its_own_penumbra_is_not_reported_wide() -> N
         assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
         assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
+
+
+def test_a_faint_outline_kept_coarse_has_error_bars_of_a_working_px() -> None:
+    """Shadows seed 1011: the light-grey circle's outline is too faint to refine, and its coarse
+    outline (good to about a working px) is kept; its 95 % interval holds the true size (with
+    the 1-sigma of a refined edge, 0.18 mm, the length's 0.47 mm error lay outside it)."""
+    truth, m = _measured(1011, "shadows")
+    circle = [t for t in truth.objects if t.name == "light_grey_circle"]
+    ((t, o, _),) = match(circle, m.objects)
+    assert o is not None and o.sigma_mm is not None
+    assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+    assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm

@@ -21,6 +21,13 @@ Method (see the README's "How it works"):
    quiet zone are paper, and a smooth illumination model fitted to them classifies every
    other region as paper (a region cut off by an object) or not. Shadows sit inside paper
    regions (no edge separates them from lit paper) and so never swell an object.
+   An object nearly as bright as the paper beside it (in a shadow, or with light texture
+   reaching its outline) has no edge along part of its outline, and the paper floods it. Around
+   blobs of paper pixels that are not paper-coloured, Canny runs again on the step excess, with
+   thresholds above the paper's noise; a group of chains covering most of its convex hull is
+   closed along the hull; the wide, not paper-coloured regions so cut out of the paper are
+   objects, if their faint outline is a step all round (one fading into the object's own
+   penumbra cannot be placed by the refinement).
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
    the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
    of the refined outline: the coarse one carries the edge band). Two objects a few pixels
@@ -29,7 +36,8 @@ Method (see the README's "How it works"):
 5. Each object's outline is refined at full resolution: along the outline's normal, the
    outermost 50 % crossing between the paper level and the object level, sub-pixel. Runs of
    points that jumped outwards from their neighbours (noise or a penumbra's rise beside a
-   low-contrast edge) are dropped and filled from the neighbours.
+   low-contrast edge) are dropped and filled from the neighbours. An outline with an edge at
+   under a quarter of its points (a faint one) keeps its coarse outline, a working px in.
 """
 
 from __future__ import annotations
@@ -91,6 +99,10 @@ OUTER_MIN_RISE_FRACTION = 0.5
 # is moved in by COARSE_INSET_WORKING_PX, the edge band's usual width (see above)
 REFINE_MIN_GOOD_FRACTION = 0.25
 COARSE_INSET_WORKING_PX = 1.0
+# Such an outline is good to about a working px, not to a fraction of the edge's blur: the edge
+# width it is given makes the uncertainty stage (an edge located to 0.4 of its width) read it so
+# (shadows seed 1011's circle, 0.47 mm long, had a 1-sigma of 0.18 mm with the blur's width)
+COARSE_EDGE_WIDTH_WORKING_PX = 2.5
 # Two objects a few working px apart are joined by their edge bands (the gap closing and the
 # band's width fill the paper between them). They are cut apart where the join is a neck (the
 # paper-coloured band pixels and one px more) no longer than this fraction of the narrower
@@ -1150,8 +1162,8 @@ def refine_outline(
         good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
     if good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
         # too faint to refine (an object nearly as bright as the paper beside it): the coarse
-        # outline, moved in by the edge band's usual width
-        return pts - COARSE_INSET_WORKING_PX * scale * normal, float(scale)
+        # outline, moved in by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX)
+        return pts - COARSE_INSET_WORKING_PX * scale * normal, COARSE_EDGE_WIDTH_WORKING_PX * scale
     # fill failed points from their neighbours (circularly)
     idx = np.arange(n)
     failed = ~good
