@@ -328,3 +328,27 @@ def test_a_faint_outline_kept_coarse_has_error_bars_of_a_working_px() -> None:
     assert o is not None and o.sigma_mm is not None
     assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
     assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+
+
+def test_circular_runs_are_every_run_of_true_wrapping_round():
+    from photoruler.segment import _circular_runs, _short_runs
+
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        mask = rng.random(int(rng.integers(1, 25))) < rng.random()
+        n = len(mask)
+        runs = _circular_runs(mask)
+        covered = np.zeros(n, bool)
+        for start, length in runs:
+            idx = (start + np.arange(length)) % n
+            assert mask[idx].all() and not covered[idx].any()
+            covered[idx] = True
+            if length < n:  # a run is bounded by a False on either side
+                assert not mask[(start - 1) % n] and not mask[(start + length) % n]
+        assert np.array_equal(covered, mask)
+        short = _short_runs(mask, 3)
+        assert np.array_equal(
+            short,
+            mask
+            & np.isin(np.arange(n), [i for s, k in runs if k <= 3 for i in (s + np.arange(k)) % n]),
+        )

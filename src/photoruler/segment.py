@@ -582,16 +582,19 @@ def _faint_outline(mag: np.ndarray, exc: np.ndarray, on_faint: np.ndarray) -> bo
     )
 
 
-def _longest_false_run(hit: np.ndarray) -> int:
-    """Longest circular run of False in a 1-D bool array."""
-    if hit.all():
-        return 0
-    if not hit.any():
-        return len(hit)
-    k = int(np.argmax(hit))
-    h2 = np.roll(hit, -k)  # starts with True: no run wraps around
-    idx = np.flatnonzero(np.concatenate([h2, [True]]))
-    return int(np.max(np.diff(idx)) - 1)
+def _circular_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, length) of each run of True in a circular boolean sequence (runs may wrap)."""
+    n = len(mask)
+    if mask.all():
+        return [(0, n)] if n else []
+    shift = int(np.argmin(mask))  # start on a False: no run wraps round from there
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.roll(mask, -shift).view(np.int8), [0]])))
+    return [(int(a + shift) % n, int(b - a)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _circular_span(start: int, length: int, n: int) -> np.ndarray:
+    """The indices of a run found by ``_circular_runs``."""
+    return (start + np.arange(length)) % n
 
 
 def _close_by_hull(
@@ -628,7 +631,7 @@ def _close_by_hull(
     sp[:, 1] = np.clip(sp[:, 1], 0, bh - 1)
     any_near = cv2.dilate(on, np.ones((5, 5), np.uint8))
     hit = any_near[sp[:, 1], sp[:, 0]] > 0
-    gap = _longest_false_run(hit) * per / len(hit)
+    gap = max((r[1] for r in _circular_runs(~hit)), default=0) * per / len(hit)
     if hit.mean() < HULL_MIN_COVER or gap > HULL_MAX_GAP * per:
         return
     fill = np.zeros_like(mine)
@@ -647,12 +650,8 @@ def _close_by_hull(
     if span.all():
         cv2.polylines(cut, [hull], True, 255, 1)
         return
-    start = int(np.argmin(span))  # a covered sample: no stretch wraps around from here
-    order = (start + np.arange(m)) % m
-    on_gap = span[order].astype(np.int8)
-    edges_at = np.flatnonzero(np.diff(np.concatenate([[0], on_gap, [0]])))
-    for a, b in zip(edges_at[::2], edges_at[1::2], strict=True):
-        piece = sp[order[a:b]].astype(np.int32)
+    for start, length in _circular_runs(span):
+        piece = sp[_circular_span(start, length, m)].astype(np.int32)
         cv2.polylines(cut, [piece], False, 255, 1)
 
 
@@ -1344,18 +1343,11 @@ def _smooth_1d(v: np.ndarray, sigma: float) -> np.ndarray:
 
 def _short_runs(mask: np.ndarray, max_len: int) -> np.ndarray:
     """The True runs of a circular boolean sequence that are at most ``max_len`` long."""
-    n = len(mask)
-    if mask.all() or not mask.any():
-        return np.zeros(n, bool) if n > max_len or not mask.any() else mask.copy()
-    shift = int(np.argmin(mask))  # start the sequence on a False
-    m = np.roll(mask, -shift).astype(np.int8)
-    edges = np.diff(np.concatenate([[0], m, [0]]))
-    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    out = np.zeros(n, bool)
-    for a, b in zip(starts, ends, strict=True):
-        if b - a <= max_len:
-            out[a:b] = True
-    return np.roll(out, shift)
+    out = np.zeros(len(mask), bool)
+    for start, length in _circular_runs(mask):
+        if length <= max_len:
+            out[_circular_span(start, length, len(mask))] = True
+    return out
 
 
 def _median_rows(a: np.ndarray) -> np.ndarray:
