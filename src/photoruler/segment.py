@@ -45,6 +45,7 @@ Method (see the README's "How it works"):
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -801,6 +802,80 @@ def _model_image(coef: np.ndarray, w: int, h: int) -> np.ndarray:
     return np.asarray(cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR))
 
 
+def _working_copy(pyr: Pyramid, working_size_px: int) -> tuple[np.ndarray, float]:
+    """The photo with its long side about ``working_size_px``, and the factor f it is smaller
+    by (a working px (x, y) covers full-resolution ((x + 0.5) f - 0.5, (y + 0.5) f - 0.5))."""
+    image = pyr.base
+    full_h, full_w = image.shape[:2]
+    f = max(full_w, full_h) / float(working_size_px)
+    if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
+        k = round(f)
+        if k in (2, 4, 8):  # halvings: OpenCV's 2x2 area path is several times faster
+            small = pyr.level(k.bit_length() - 1)
+        else:
+            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
+        return small, full_w / small.shape[1]
+    if f > 1.0:
+        small = cv2.resize(
+            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
+        )
+        return small, full_w / small.shape[1]
+    return image, 1.0
+
+
+def _marker_mask_and_seeds(
+    plane: Plane, shape: tuple[int, int], to_small: Callable[[FloatArray], FloatArray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The markers grown by a margin of one module (never objects), as a working-size mask,
+    and integer seed points in their white quiet zones (the paper), inside the image."""
+    h, w = shape
+    marker_mask = np.zeros((h, w), np.uint8)
+    seed_pts: list[FloatArray] = []
+    for m in plane.markers:
+        c_mm = m.corners_mm
+        side = float(np.mean(np.linalg.norm(np.roll(c_mm, -1, 0) - c_mm, axis=1)))
+        ctr = c_mm.mean(axis=0)
+        grown = ctr + (c_mm - ctr) * (1.0 + 2 * 0.16)
+        poly = to_small(plane.to_image(grown))
+        cv2.fillPoly(marker_mask, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+        # seed points inside the quiet zone: half a module (~0.07 side) beyond the black square
+        gap = max(0.08 * side, 6.0 * plane.mm_per_px)
+        ring = ctr + (c_mm - ctr) * (1.0 + 2 * gap / side)
+        t = np.linspace(0, 1, 9, endpoint=False)
+        pts_mm = np.concatenate(
+            [ring[k] + t[:, None] * (ring[(k + 1) % 4] - ring[k]) for k in range(4)]
+        )
+        seed_pts.append(to_small(plane.to_image(pts_mm)))
+    seeds = np.concatenate(seed_pts) if seed_pts else np.zeros((0, 2))
+    inside = (
+        (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
+    )
+    return marker_mask, np.round(seeds[inside]).astype(int)
+
+
+def _sheet(paper_like: np.ndarray) -> np.ndarray:
+    """The sheet (uint8 mask): the convex hull of the largest solid piece of ``paper_like``
+    (the paper's regions, only where the pixels look like paper themselves: a region that
+    leaked into the table through a gap in the sheet's edge is cut off again), a few px in;
+    the whole image when there is none."""
+    big_mask = cv2.morphologyEx(
+        paper_like.astype(np.uint8), cv2.MORPH_OPEN, np.ones((7, 7), np.uint8)
+    )
+    n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
+    if n_b > 1:
+        big_mask = (lab_b == 1 + int(np.argmax(np.bincount(lab_b.ravel())[1:]))).astype(np.uint8)
+    sheet = np.zeros(paper_like.shape, np.uint8)
+    cnts, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cnts:
+        sheet[:] = 1
+        return sheet
+    cv2.fillPoly(sheet, [cv2.convexHull(np.concatenate(cnts))], 1)
+    return np.asarray(
+        cv2.erode(sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1),
+        dtype=np.uint8,
+    )
+
+
 def segment_objects(
     image: np.ndarray | Pyramid,
     plane: Plane,
@@ -826,22 +901,7 @@ def segment_objects(
     """
     pyr = as_pyramid(image)
     image = pyr.base
-    full_h, full_w = image.shape[:2]
-    f = max(full_w, full_h) / float(working_size_px)
-    if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
-        k = round(f)
-        if k in (2, 4, 8):  # halvings: OpenCV's 2x2 area path is several times faster
-            small = pyr.level(k.bit_length() - 1)
-        else:
-            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
-        f = full_w / small.shape[1]
-    elif f > 1.0:
-        small = cv2.resize(
-            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
-        )
-        f = full_w / small.shape[1]
-    else:
-        small, f = image, 1.0
+    small, f = _working_copy(pyr, working_size_px)
     h, w = small.shape[:2]
 
     def to_small(p: FloatArray) -> FloatArray:
@@ -855,29 +915,7 @@ def segment_objects(
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
     n_lab, labels, areas, band = _regions(edges)
 
-    # markers (with a margin of one module) are never objects
-    marker_mask = np.zeros((h, w), np.uint8)
-    seed_pts: list[FloatArray] = []
-    for m in plane.markers:
-        c_mm = m.corners_mm
-        side = float(np.mean(np.linalg.norm(np.roll(c_mm, -1, 0) - c_mm, axis=1)))
-        ctr = c_mm.mean(axis=0)
-        grown = ctr + (c_mm - ctr) * (1.0 + 2 * 0.16)
-        poly = to_small(plane.to_image(grown))
-        cv2.fillPoly(marker_mask, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
-        # seed points inside the quiet zone: half a module (~0.07 side) beyond the black square
-        gap = max(0.08 * side, 6.0 * plane.mm_per_px)
-        ring = ctr + (c_mm - ctr) * (1.0 + 2 * gap / side)
-        t = np.linspace(0, 1, 9, endpoint=False)
-        pts_mm = np.concatenate(
-            [ring[k] + t[:, None] * (ring[(k + 1) % 4] - ring[k]) for k in range(4)]
-        )
-        seed_pts.append(to_small(plane.to_image(pts_mm)))
-    seeds = np.concatenate(seed_pts) if seed_pts else np.zeros((0, 2))
-    inside = (
-        (seeds[:, 0] >= 0) & (seeds[:, 0] < w - 0.5) & (seeds[:, 1] >= 0) & (seeds[:, 1] < h - 0.5)
-    )
-    seeds = np.round(seeds[inside]).astype(int)
+    marker_mask, seeds = _marker_mask_and_seeds(plane, (h, w), to_small)
     paper_labels = _paper_labels(labels, areas, seeds)
     rng = np.random.default_rng(0)
     seed_lut = np.zeros(n_lab, dtype=bool)
@@ -937,27 +975,7 @@ def segment_objects(
     # the sheet: convex hull of the paper around the marker (the table outside is not searched;
     # a bright patch of a table must not stretch the sheet over it)
     big = seed_lut.copy() if paper_labels else is_paper & (areas > 0.002 * h * w)
-    # only pixels that look like paper themselves, and the largest solid piece of them: a
-    # region that leaked into the table through a gap in the sheet's edge is cut off again
-    pix_ok = _within_all(diff, 2.0 * tol)
-    big_mask = (np.take(big, labels) & pix_ok).astype(np.uint8)
-    big_mask = cv2.morphologyEx(big_mask, cv2.MORPH_OPEN, np.ones((7, 7), np.uint8))
-    n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
-    if n_b > 1:
-        big_mask = (lab_b == 1 + int(np.argmax(np.bincount(lab_b.ravel())[1:]))).astype(np.uint8)
-    sheet = np.zeros((h, w), np.uint8)
-    cnts, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if cnts:
-        hull = cv2.convexHull(np.concatenate(cnts))
-        cv2.fillPoly(sheet, [hull], 1)
-        sheet = np.asarray(
-            cv2.erode(
-                sheet, np.ones((9, 9), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=1
-            ),
-            dtype=np.uint8,
-        )
-    else:
-        sheet[:] = 1
+    sheet = _sheet(np.take(big, labels) & _within_all(diff, 2.0 * tol))
 
     # objects the paper flooded through the gaps in their faint outlines
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
