@@ -2,6 +2,7 @@
 
     python benchmarks/accuracy.py                 # 20 scenes per category, all categories
     python benchmarks/accuracy.py --images 5 --categories flat,tilt_mid
+    python benchmarks/accuracy.py --first-seed 30000 --no-real   # scenes never tuned on
 
 Every scene is rendered by ``photoruler.synth`` with a fixed seed, so a run is repeatable.
 Objects are judged against the scene's exact truth: the visible outline on the plane (which
@@ -190,7 +191,12 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
 
 
 def run(
-    categories: list[str], n_images: int, size: tuple[int, int] | None, *, exif: bool = True
+    categories: list[str],
+    n_images: int,
+    size: tuple[int, int] | None,
+    *,
+    exif: bool = True,
+    first_seed: int = 1000,
 ) -> list[str]:
     """Run the benchmark; returns the markdown table lines."""
     lines = [
@@ -201,7 +207,7 @@ def run(
         pr, th, pr_h, pr_n = Tally(), Tally(), Tally(), Tally()
         for seed in range(n_images):
             kwargs = {"image_size_px": size} if size else {}
-            scene = random_scene(1000 + seed, cat, **kwargs)
+            scene = random_scene(first_seed + seed, cat, **kwargs)
             img, truth = render(scene)
             mk = scene.markers[0]
             # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
@@ -282,10 +288,17 @@ def main() -> None:
         help="measure the bare pixels (by default each photo carries the EXIF focal length a phone writes)",
     )
     ap.add_argument("--no-real", action="store_true", help="skip the real-photo table")
+    ap.add_argument(
+        "--first-seed",
+        type=int,
+        default=1000,
+        help="seed of the first scene (1000: the README's table; 30000, 40000: scenes the "
+        "segmentation was never tuned on)",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
-    lines = run(cats, args.images, size, exif=not args.no_exif)  # type: ignore[arg-type]
+    lines = run(cats, args.images, size, exif=not args.no_exif, first_seed=args.first_seed)  # type: ignore[arg-type]
     real: list[str] = []
     if not args.no_real:
         from real_photos import real_table
