@@ -167,6 +167,7 @@ def test_nothing_on_the_sheet_exits_5_but_still_reports_the_marker(tmp_path):
     r = run(["measure", str(p), "--marker-size", str(scene.markers[0].size_mm), "--json"])
     assert r.exit_code == 5
     assert "no object found" in one_error_line(r)
+    assert "warning: no object found" not in r.stderr  # said once, by the error line
     assert json.loads(r.stdout)["markers"][0]["reference"] is True
 
 

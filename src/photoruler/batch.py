@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 from .config import UNITS_PER_MM, MeasureOptions
 from .errors import (
+    NO_OBJECT_WARNING,
     ConfigError,
     ImageReadError,
     NoObjectError,
@@ -560,7 +561,7 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
         loaded = _load(task["source"], local=task["local"], max_pixels=opts.max_pixels)
         m = _measure_loaded(loaded, opts, task["source"])
         if not m.objects:  # the single-photo measure fails with exit code 5 here too
-            raise NoObjectError(f"no object found on the sheet in {task['source']!r}")
+            raise NoObjectError(f"{NO_OBJECT_WARNING} in {task['source']!r}")
         rows = _object_rows(m, task.get("units", "mm"))
         res.update(
             ok=True,

@@ -49,6 +49,10 @@ class OutputExistsError(PhotorulerError):
     category = "usage"
 
 
+# the measurement's warning for an empty sheet (the command line ends with it as an error)
+NO_OBJECT_WARNING = "no object found on the sheet"
+
+
 class NoObjectError(PhotorulerError):
     """The plane was found but no object lies on it."""
 

@@ -21,7 +21,7 @@ from .config import (
     MeasureOptions,
 )
 from .dimensions import measure_objects, with_uncertainty
-from .errors import MarkerNotFoundError
+from .errors import NO_OBJECT_WARNING, MarkerNotFoundError
 from .geometry import parallax_excess, parallax_growth
 from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
@@ -224,7 +224,7 @@ def _judge(
             "the most affected); give --object-height for thick objects"
         )
     if not objects:
-        warnings.append("no object found on the sheet")
+        warnings.append(NO_OBJECT_WARNING)
     return out, warnings
 
 

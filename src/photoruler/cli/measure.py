@@ -16,7 +16,13 @@ from ..config import (
     parse_heights,
     parse_length_mm,
 )
-from ..errors import ConfigError, MarkerNotFoundError, NoObjectError, OutputExistsError
+from ..errors import (
+    NO_OBJECT_WARNING,
+    ConfigError,
+    MarkerNotFoundError,
+    NoObjectError,
+    OutputExistsError,
+)
 from ..types import Measurement
 from .batch import (
     batch_options,
@@ -178,9 +184,11 @@ def print_table(m: Measurement, units: str) -> None:
 
 
 def print_warnings(m: Measurement) -> None:
-    """Warnings go to stderr, so stdout stays clean for --json."""
+    """Warnings go to stderr, so stdout stays clean for --json. An empty sheet's warning is
+    left to the error line that ends the command (exit 5), which says the same."""
     for w in m.warnings:
-        click.secho(f"warning: {w}", fg="yellow", err=True)
+        if w != NO_OBJECT_WARNING:
+            click.secho(f"warning: {w}", fg="yellow", err=True)
 
 
 @click.command()
@@ -316,7 +324,7 @@ def measure(
         write_annotated(m, annotate_path, units=units, pixels=loaded.pixels)
     write_single_outputs(m, batch_opts, force)
     if not m.objects:
-        raise NoObjectError(f"no object found on the sheet in {os.path.basename(m.image)}")
+        raise NoObjectError(f"{NO_OBJECT_WARNING} in {os.path.basename(m.image)}")
     return None
 
 
