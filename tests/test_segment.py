@@ -299,7 +299,8 @@ def test_a_faint_outline_with_a_gap_is_closed_by_its_hull_and_a_penumbra_is_not(
         diff = (logimg - np.float32(np.log(PAPER + seg._LOG_OFFSET))).astype(np.float32)
         paper = np.ones((h, w), bool)  # the paper flooded everything
         seeds = np.array([[5, 5], [w - 6, 5]])
-        out = seg._faint_objects(edges, excess, gx, gy, mag, paper, diff, 0.065, seeds, 400, 8.0)
+        planes = seg._Planes(edges, excess, gx, gy, mag, paper, diff)
+        out = seg._faint_objects(planes, 0.065, seeds, 400, 8.0)
         assert bool(out[130, 160]) is found
         if found:  # the disc, not its shadow
             assert not out[130, 160 + 80] and not out[130 - 80, 160]

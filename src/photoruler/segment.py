@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
@@ -419,18 +419,24 @@ def _split_at_paper_necks(
     return out
 
 
+@dataclass(frozen=True, slots=True)
+class _Planes:
+    """The working-size planes the faint-outline search reads (or crops of them)."""
+
+    edges: np.ndarray  # uint8 Canny edges
+    excess: np.ndarray  # step excess (see _soft_edges)
+    gx: np.ndarray
+    gy: np.ndarray
+    mag: np.ndarray
+    paper: np.ndarray  # bool: paper so far
+    diff: np.ndarray  # (h, w, c) log colour less the paper model
+
+    def crop(self, sl: tuple[slice, slice]) -> _Planes:
+        return _Planes(*(getattr(self, f.name)[sl] for f in fields(self)))
+
+
 def _faint_objects(
-    edges: np.ndarray,
-    excess: np.ndarray,
-    gx: np.ndarray,
-    gy: np.ndarray,
-    mag: np.ndarray,
-    paper: np.ndarray,
-    diff: np.ndarray,
-    tol: float,
-    seeds: np.ndarray,
-    min_px: int,
-    wide_half_px: float,
+    planes: _Planes, tol: float, seeds: np.ndarray, min_px: int, wide_half_px: float
 ) -> np.ndarray:
     """Mask of the objects the paper flooded through gaps in their faint outlines.
 
@@ -438,6 +444,7 @@ def _faint_objects(
     shadow): only the bounding boxes of blobs of at least ``min_px`` are searched (see
     ``_faint_in_box``), so that a photo with none costs a colour test and a labelling.
     """
+    paper, diff, excess = planes.paper, planes.diff, planes.excess
     h, w = paper.shape
     out = np.zeros((h, w), bool)
     # at a quarter of the resolution (a sixteenth of the cost: the boxes are generous anyway).
@@ -458,38 +465,19 @@ def _faint_objects(
     high = max(FAINT_HIGH, FAINT_NOISE_MULT * noise)
     for x0, y0, bw, bh, _ in 4 * st[1:]:
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
-        out[sl] |= _faint_in_box(
-            edges[sl],
-            excess[sl],
-            gx[sl],
-            gy[sl],
-            mag[sl],
-            paper[sl],
-            diff[sl],
-            tol,
-            seeds - [x0, y0],
-            min_px,
-            wide_half_px,
-            high,
-        )
+        out[sl] |= _faint_in_box(planes.crop(sl), tol, seeds - [x0, y0], min_px, wide_half_px, high)
     return out
 
 
 def _faint_in_box(
-    edges: np.ndarray,
-    excess: np.ndarray,
-    gx: np.ndarray,
-    gy: np.ndarray,
-    mag: np.ndarray,
-    paper: np.ndarray,
-    diff: np.ndarray,
+    planes: _Planes,
     tol: float,
     seeds: np.ndarray,
     min_px: int,
     wide_half_px: float,
     high: float,
 ) -> np.ndarray:
-    """``_faint_objects`` in one box: its arrays' crops (seeds shifted), Canny's ``high``.
+    """``_faint_objects`` in one box: the planes' crops (seeds shifted), Canny's ``high``.
 
     Canny runs a second time, on the step excess (see ``FAINT_HIGH``), with thresholds above
     the paper's own excess noise; only near the paper. Each group of edge chains (the old and
@@ -500,6 +488,8 @@ def _faint_in_box(
     not paper-coloured, and clear of the box's border (and of the marker's quiet zone) are the
     objects; with their edge band.
     """
+    edges, excess, gx, gy = planes.edges, planes.excess, planes.gx, planes.gy
+    mag, paper, diff = planes.mag, planes.paper, planes.diff
     h, w = paper.shape
     out = np.zeros((h, w), bool)
     low = high * (FAINT_LOW / FAINT_HIGH)
@@ -980,7 +970,7 @@ def segment_objects(
     # objects the paper flooded through the gaps in their faint outlines
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
     faint = _faint_objects(
-        edges, excess, gx, gy, mag, paper, diff, tol, seeds, min_piece_px, band_half_px
+        _Planes(edges, excess, gx, gy, mag, paper, diff), tol, seeds, min_piece_px, band_half_px
     )
     paper &= ~faint
 
