@@ -1,8 +1,9 @@
 """Stage 1, load: decode a photo into an 8-bit BGR array with EXIF orientation applied.
 
 JPEG through simplejpeg (libjpeg-turbo, strict about damaged data); PNG, TIFF, WebP, BMP
-and unusual JPEGs through Pillow; HEIC/HEIF when the ``heic`` extra (pillow-heif) is installed. Grayscale, RGBA (composited on white), palette and 16-bit
-images are converted. Unreadable, truncated or absurdly large inputs raise ImageReadError.
+and unusual JPEGs through Pillow; HEIC/HEIF when the ``heic`` extra (pillow-heif) is
+installed. Grayscale, RGBA (composited on white), palette and 16-bit images are converted.
+Unreadable, truncated, damaged or absurdly large inputs raise ImageReadError.
 """
 
 from __future__ import annotations
@@ -177,8 +178,8 @@ def _jpeg_pixels(data: bytes, img: Any, orientation: int, source: str) -> ImageA
 
     Pillow's decode costs the same, but its pixels reach NumPy through two more copies of
     the photo (packing its 4-byte pixels, then reversing the channels): on a 12 MP photo
-    they took 100 of the loader's 165 ms. OpenCV's imdecode, on its own libjpeg-turbo, took
-    60 ms against simplejpeg's 40 ms. All three give identical pixels. simplejpeg's strict
+    they took 100 of the loader's 165 ms. OpenCV's imdecode, on its own libjpeg-turbo, takes
+    59 ms there against simplejpeg's 34 ms. All three give identical pixels. simplejpeg's strict
     mode also reports what libjpeg only prints: a file cut short, or with its entropy-coded
     data damaged, decodes with grey or garbled rows, and Pillow and OpenCV hand those back
     without a word (a half-synced photo would be measured).
