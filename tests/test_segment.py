@@ -331,6 +331,51 @@ def test_a_faint_outline_kept_coarse_has_error_bars_of_a_working_px() -> None:
     assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
 
 
+def test_the_markers_edge_width_follows_the_photos_blur() -> None:
+    """The markers' printed edge is as sharp as the photo: as wide as crisp objects' outlines,
+    and still so when the whole photo is blurred (a Gaussian of sigma 2 px), so that a
+    blurrier photo does not make its crisp objects look soft."""
+    image, _, scene = rendered(1000, "flat")
+    mk = scene.markers[0]
+    for img in (image, cv2.GaussianBlur(image, (0, 0), 2.0)):
+        m = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+        width = seg.marker_edge_width_px(img, m.plane, working_size_px=1024)
+        assert width is not None
+        objects = np.median([o.edge_sharpness_px for o in m.objects])
+        assert 0.75 < width / objects < 1.33
+        assert not [o.id for o in m.objects if "soft_outline" in o.flags]
+        if img is image:
+            crisp = width
+    assert width > 1.5 * crisp
+
+
+@pytest.mark.parametrize(
+    ("seed", "category", "name"),
+    [
+        (40002, "shadows", "light_grey_polygon"),  # on its shadow's rim: 15 % wide
+        (40017, "clutter", "light_grey_pen"),  # the same: 50 % wide
+    ],
+)
+def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
+    seed: int, category: str, name: str
+) -> None:
+    """A light-grey object's outline that follows the rim of its own shadow lies on a ramp
+    5x as wide as the marker's edge: it is flagged and said, with the ramp's width as its
+    error bar per side (which, for the polygon, now holds its true width: it was 0.7 mm at
+    95 %, 3 mm short). Every other object of the scene keeps its crisp outline unflagged."""
+    truth, m = _measured(seed, category)
+    objs = [t for t in truth.objects if not t.touches_border]
+    for t, o, _ in match(objs, m.objects):
+        assert o is not None and o.sigma_mm is not None
+        assert ("soft_outline" in o.flags) is (t.name == name), t.name
+        if t.name == name:
+            assert any(w.startswith(f"object {o.id}'s outline is soft") for w in m.warnings)
+            assert o.sigma_mm.width_mm > 1.0
+    if seed == 40002:
+        ((t, o, _),) = match([t for t in objs if t.name == name], m.objects)
+        assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+
+
 def test_circular_runs_are_every_run_of_true_wrapping_round():
     from photoruler.segment import _circular_runs, _short_runs
 

@@ -16,6 +16,11 @@ DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs o
 SMALL_MARKER_PX = 60.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
+# an outline whose edge is this many times wider than the markers' printed edge is soft: it
+# follows a ramp (its shadow's rim, a faint edge), not the object's step. On the synthesized
+# scenes (seeds 1000+ and 40000+, 666 objects) well-placed outlines stay under 1.7x; the soft
+# ones reach 3-6x, and three of the four were 15-66 % off
+SOFT_OUTLINE_RATIO = 2.5
 
 UNITS_PER_MM = {"mm": 1.0, "cm": 0.1, "in": 1.0 / 25.4}
 

@@ -18,6 +18,7 @@ from .config import (
     PARALLAX_REFERENCE_HEIGHT_MM,
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
+    SOFT_OUTLINE_RATIO,
     MeasureOptions,
 )
 from .dimensions import measure_objects, with_uncertainty
@@ -27,7 +28,7 @@ from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .markers import detect_markers, display_name, edge_residual_px, survey
 from .plane import fit_plane
-from .segment import segment_objects
+from .segment import marker_edge_width_px, segment_objects
 from .thickness import estimate_thickness
 from .types import CameraModel, LoadedImage, Measurement, ObjectMeasurement, Plane
 from .uncertainty import object_uncertainty
@@ -125,8 +126,13 @@ def measure_image(
     clock.lap("segment")
     objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
     clock.lap("measure")
+    marker_edge_px = (
+        marker_edge_width_px(pyramid, plane, working_size_px=opts.working_size_px)
+        if objects
+        else None
+    )
     objects, warnings = _judge(
-        objects, plane, detections_px=[d.side_px for d in detections], opts=opts, pixels=pixels
+        objects, plane, opts=opts, pixels=pixels, marker_edge_px=marker_edge_px
     )
     clock.lap("judge")
     return Measurement(
@@ -157,11 +163,15 @@ def _judge(
     objects: list[ObjectMeasurement],
     plane: Plane,
     *,
-    detections_px: list[float],
     opts: MeasureOptions,
     pixels: np.ndarray | None = None,
+    marker_edge_px: float | None = None,
 ) -> tuple[list[ObjectMeasurement], list[str]]:
-    """Attach uncertainties and flags, and collect the photo's warnings."""
+    """Attach uncertainties and flags, and collect the photo's warnings.
+
+    ``marker_edge_px``: the markers' edge width (see ``segment.marker_edge_width_px``), the
+    yardstick of a soft outline; None: none is flagged.
+    """
     warnings = list(plane.warnings)
     gray = pixels if plane.pose is not None else None  # thickness samples it, BGR or gray
     ref_sides = [
@@ -184,7 +194,17 @@ def _judge(
         flags: list[str] = []
         if o.touches_border:
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
-        sigma = object_uncertainty(o, plane)
+        softness = o.edge_sharpness_px / marker_edge_px if marker_edge_px else 0.0
+        soft = softness > SOFT_OUTLINE_RATIO
+        sigma = object_uncertainty(o, plane, soft_outline=soft)
+        if soft:
+            flags.append("soft_outline")
+            warnings.append(
+                f"object {o.id}'s outline is soft (its edge {o.edge_sharpness_px:.1f} px wide, "
+                f"{softness:.0f}x the marker's): it may "
+                "follow a shadow's rim or a faint edge rather than the object; its size is "
+                f"less certain (±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
+            )
         far = float(np.max(np.linalg.norm(o.contour_mm - centre, axis=1)))
         if far > 5.0 * radius and plane.method == "homography":
             flags.append("outside_markers")

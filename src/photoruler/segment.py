@@ -148,6 +148,8 @@ FAINT_MIN_OLD_PAPER = 0.5
 # larger than the edge's own step, the refinement cannot place the edge, and the object would be
 # measured up to 14 % wide (shadows seed 30019's pen): it stays lost
 FAINT_MIN_STEP_SHARE = 0.6
+_EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
+_EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
 
 @dataclass(frozen=True, slots=True)
@@ -792,25 +794,67 @@ def _model_image(coef: np.ndarray, w: int, h: int) -> np.ndarray:
     return np.asarray(cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR))
 
 
+def _working_factor(shape: tuple[int, ...], working_size_px: int) -> tuple[int, int, int]:
+    """(halvings, width, height) of the working copy of an image of this shape: its long
+    side about ``working_size_px``, by halvings where the factor is 2, 4 or 8 (OpenCV's 2x2
+    area path is several times faster), else by area averaging (halvings 0)."""
+    full_h, full_w = shape[:2]
+    f = max(full_w, full_h) / float(working_size_px)
+    if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
+        k = round(f)
+        if k in (2, 4, 8):
+            h = k.bit_length() - 1
+            return h, full_w >> h, full_h >> h
+        return 0, full_w // k, full_h // k
+    if f > 1.0:
+        return 0, round(full_w / f), round(full_h / f)
+    return 0, full_w, full_h
+
+
 def _working_copy(pyr: Pyramid, working_size_px: int) -> tuple[np.ndarray, float]:
     """The photo with its long side about ``working_size_px``, and the factor f it is smaller
     by (a working px (x, y) covers full-resolution ((x + 0.5) f - 0.5, (y + 0.5) f - 0.5))."""
     image = pyr.base
-    full_h, full_w = image.shape[:2]
-    f = max(full_w, full_h) / float(working_size_px)
-    if f >= 2.0:  # an integer factor: OpenCV's fast path for area averaging
-        k = round(f)
-        if k in (2, 4, 8):  # halvings: OpenCV's 2x2 area path is several times faster
-            small = pyr.level(k.bit_length() - 1)
-        else:
-            small = cv2.resize(image, (full_w // k, full_h // k), interpolation=cv2.INTER_AREA)
-        return small, full_w / small.shape[1]
-    if f > 1.0:
-        small = cv2.resize(
-            image, (round(full_w / f), round(full_h / f)), interpolation=cv2.INTER_AREA
-        )
-        return small, full_w / small.shape[1]
-    return image, 1.0
+    halvings, w, h = _working_factor(image.shape, working_size_px)
+    if halvings:
+        small = pyr.level(halvings)
+    elif (w, h) != (image.shape[1], image.shape[0]):
+        small = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+    else:
+        return image, 1.0
+    return small, image.shape[1] / small.shape[1]
+
+
+def marker_edge_width_px(
+    image: np.ndarray | Pyramid, plane: Plane, *, working_size_px: int = 1600
+) -> float | None:
+    """The photo's own edge width where a step is known to be sharp: the median edge width
+    (1 sigma, full-resolution px) of the markers' outer squares against their quiet zones,
+    measured as an object's outline is (:func:`refine_outline` at the working copy's scale),
+    so that the two compare. None when no marker's edge could be measured.
+
+    An object's outline much softer than this follows a ramp, not a printed or cut step:
+    the rim of its own shadow, or a faint edge (see the pipeline's ``soft_outline`` flag).
+    """
+    pyr = as_pyramid(image)
+    base = pyr.base
+    _, w, _ = _working_factor(base.shape, working_size_px)
+    f = base.shape[1] / w
+    widths = []
+    refs = [m for m in plane.markers if m.reference] or list(plane.markers)
+    # the largest few: a board's dozens of markers would cost a millisecond each
+    refs.sort(key=lambda m: -cv2.contourArea(m.corners_px.astype(np.float32)))
+    for m in refs[:_EDGE_WIDTH_MARKERS]:
+        corners = np.asarray(m.corners_px, float)
+        perimeter = float(np.sum(np.linalg.norm(np.roll(corners, -1, 0) - corners, axis=1)))
+        # a working px apart, as an outline's points lie, but at most _EDGE_WIDTH_POINTS
+        pts = _densify(corners, max(f, perimeter / _EDGE_WIDTH_POINTS))
+        if len(pts) < 16:
+            continue
+        # from a working px outside, as a coarse outline lies
+        _, width = refine_outline(base, pts + f * outward_normals(pts), scale=f, from_coarse=False)
+        widths.append(width)
+    return float(np.median(widths)) if widths else None
 
 
 def _marker_mask_and_seeds(

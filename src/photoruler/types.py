@@ -349,7 +349,7 @@ class ObjectMeasurement:
     contour_mm: FloatArray  # (N, 2)
     height_mm: float | None = None  # the height given for the footprint correction, if any
     sigma_mm: Uncertainty | None = None
-    flags: tuple[str, ...] = ()  # e.g. "touches_border", "outside_markers", "likely_thick"
+    flags: tuple[str, ...] = ()  # "outside_markers", "likely_thick", "soft_outline"
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
     # (length, width) the footprint correction took off the visible outline's, when a height

@@ -67,13 +67,21 @@ def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float
     )
 
 
-def object_uncertainty(o: ObjectMeasurement, plane: Plane) -> Uncertainty:
-    """1-sigma uncertainty of ``o``'s length, width and area (see module doc)."""
+def object_uncertainty(
+    o: ObjectMeasurement, plane: Plane, *, soft_outline: bool = False
+) -> Uncertainty:
+    """1-sigma uncertainty of ``o``'s length, width and area (see module doc).
+
+    A ``soft_outline`` (an edge far wider than the photo's own, see the pipeline's flag) lies
+    somewhere on a ramp, not on a step: each side is then located only to the ramp's own
+    width (1 sigma), not to a fraction of it.
+    """
     # part 1: the plane
     sl, sw, sa = _plane_part(o, plane)
     # part 2: the outline's own edge location
     mmpp = plane.mm_per_px_near(o.contour_px)
-    edge_px = max(EDGE_SIGMA_FLOOR_PX, EDGE_SIGMA_FRACTION * o.edge_sharpness_px)
+    fraction = 1.0 if soft_outline else EDGE_SIGMA_FRACTION
+    edge_px = max(EDGE_SIGMA_FLOOR_PX, fraction * o.edge_sharpness_px)
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
     ew = el
