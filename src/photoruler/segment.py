@@ -183,10 +183,10 @@ def _nonzero_yx(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _gradients(
-    logimg: np.ndarray,
+    logimg: np.ndarray, *, from_8bit: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """dx, dy (int16, x1000) of the channel with the largest gradient, that magnitude, and
-    the float gradients themselves."""
+    the float gradients themselves (``from_8bit``: ``logimg`` is the log of 8-bit levels)."""
     # plane by plane into reused buffers (fresh working-size arrays cost page faults), the
     # strongest channel picked with OpenCV's masked copies: numpy's where() over interleaved
     # channels took most of this stage's time
@@ -211,9 +211,15 @@ def _gradients(
         cv2.copyTo(x, sel.view(np.uint8), gx)
         cv2.copyTo(y, sel.view(np.uint8), gy)
         cv2.max(mag, m, dst=mag)
-    # the int16 copies for Canny through the spent planes, not fresh temporaries
-    dx = np.clip(np.multiply(gx, 1000.0, out=plane), -32767, 32767, out=plane).astype(np.int16)
-    dy = np.clip(np.multiply(gy, 1000.0, out=sm), -32767, 32767, out=sm).astype(np.int16)
+    # the int16 copies for Canny through the spent planes, not fresh temporaries; the log of
+    # 8-bit levels spans 5.6 - 1.4 (see _LOG_OFFSET), and a 3x3 Sobel is at most 4x that:
+    # 16700 at x1000, no clipping needed
+    np.multiply(gx, 1000.0, out=plane)
+    np.multiply(gy, 1000.0, out=sm)
+    if not from_8bit:
+        np.clip(plane, -32767, 32767, out=plane)
+        np.clip(sm, -32767, 32767, out=sm)
+    dx, dy = plane.astype(np.int16), sm.astype(np.int16)
     return dx, dy, mag, gx, gy
 
 
@@ -274,14 +280,14 @@ def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray
 def _penumbra_runs(
     runs: np.ndarray,
     labels: np.ndarray,
-    band: np.ndarray,
+    wide: np.ndarray,
     paper_side: np.ndarray,
     gx: np.ndarray,
     gy: np.ndarray,
     mag: np.ndarray,
-    band_half_width_px: float,
 ) -> np.ndarray:
-    """Mask of the soft runs that are the outer rim of a contact shadow.
+    """Mask of the soft runs that are the outer rim of a contact shadow (``wide``: per region
+    of ``labels``, whether it is wider than a shadow's band, see ``_wide_regions``).
 
     Such a rim has the paper (``paper_side``: per region) on its bright side and, on its dark
     side, the band it encloses with the object's outline: no wider than the shadow's offset
@@ -293,8 +299,7 @@ def _penumbra_runs(
     ys, xs = _nonzero_yx(runs)
     if len(xs) == 0:
         return np.zeros(runs.shape, bool)
-    n_lab = int(labels.max()) + 1
-    narrow = ~_wide_regions(labels, band, n_lab, band_half_width_px)
+    narrow = ~wide
     narrow[0] = True  # another edge's band right beside the run
     h, w = runs.shape
     nx = gx[ys, xs] / np.maximum(mag[ys, xs], 1e-9)  # towards the brighter side
@@ -340,16 +345,15 @@ def _wide_regions(labels: np.ndarray, band: np.ndarray, n_lab: int, half_px: flo
 
 def _flooded(
     first: tuple[int, np.ndarray, np.ndarray, np.ndarray],
+    wide: np.ndarray,
     labels: np.ndarray,
     paper_labels: set[int],
     diff: np.ndarray,
     tol: float,
-    wide_half_px: float,
 ) -> np.ndarray:
-    """Mask of the wide, not paper-coloured regions of the ``first`` labelling that have
-    become part of the paper in ``labels``."""
-    n0, lab0, st0, band0 = first
-    wide = _wide_regions(lab0, band0, n0, wide_half_px)
+    """Mask of the wide (``wide``: per region), not paper-coloured regions of the ``first``
+    labelling that have become part of the paper in ``labels``."""
+    n0, lab0, st0, _ = first
     coloured = np.max(np.abs(_region_means(lab0, diff, n0)), axis=1) >= tol
     now_paper = np.zeros(int(labels.max()) + 1, bool)
     now_paper[list(paper_labels)] = True
@@ -896,7 +900,7 @@ def _sheet(paper_like: np.ndarray) -> np.ndarray:
         paper_like.astype(np.uint8), cv2.MORPH_OPEN, np.ones((7, 7), np.uint8)
     )
     n_b, lab_b = cv2.connectedComponents(big_mask, connectivity=4)
-    if n_b > 1:
+    if n_b > 2:  # (with one piece, it is the mask itself)
         big_mask = (lab_b == 1 + int(np.argmax(np.bincount(lab_b.ravel())[1:]))).astype(np.uint8)
     sheet = np.zeros(paper_like.shape, np.uint8)
     cnts, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -945,7 +949,7 @@ def segment_objects(
         return (np.asarray(p, float) + 0.5) * f - 0.5
 
     logimg = _log_image(small)
-    dx, dy, mag, gx, gy = _gradients(logimg)
+    dx, dy, mag, gx, gy = _gradients(logimg, from_8bit=small.dtype == np.uint8)
     edges = cv2.Canny(dx, dy, CANNY_LOW * 1000, CANNY_HIGH * 1000, L2gradient=True)
     n_lab, labels, areas, band = _regions(edges)
 
@@ -969,7 +973,10 @@ def segment_objects(
     near_paper = cv2.dilate(seed_mask.view(np.uint8), np.ones((side_px, side_px), np.uint8)) > 0
     runs, steps, excess = _soft_edges(edges, gx, gy, mag, near_paper)
     band_half_px = SHADOW_BAND_HALF_WIDTH_MM / (plane.mm_per_px * f)
-    rim = _penumbra_runs(runs, labels, band, seed_lut, gx, gy, mag, band_half_px)
+    # the first labelling's regions wider than a shadow's band (one distance transform, for
+    # the rims and for the regions they let the paper flood)
+    wide0 = _wide_regions(labels, band, n_lab, band_half_px) if runs.any() else np.zeros(0, bool)
+    rim = _penumbra_runs(runs, labels, wide0, seed_lut, gx, gy, mag)
     first = (n_lab, labels, areas, band)
     cut = edges
     for _ in range(2):
@@ -983,7 +990,7 @@ def segment_objects(
             break
         # a rim whose removal let the paper flood an object (a light one, whose own outline
         # fades against its shadow) stays: a swollen object is better than a lost one
-        flooded = _flooded(first, labels, paper_labels, diff, tol, band_half_px)
+        flooded = _flooded(first, wide0, labels, paper_labels, diff, tol)
         if not flooded.any():
             break
         near = cv2.dilate(
