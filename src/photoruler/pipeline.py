@@ -201,9 +201,9 @@ def _judge(
             flags.append("soft_outline")
             warnings.append(
                 f"object {o.id}'s outline is soft (its edge {o.edge_sharpness_px:.1f} px wide, "
-                f"{softness:.0f}x the marker's): it may "
-                "follow a shadow's rim or a faint edge rather than the object; its size is "
-                f"less certain (±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
+                f"{softness:.0f}x the marker's): it may follow a shadow's rim or a faint edge "
+                "rather than the object; its size is less certain "
+                f"(±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
             )
         far = float(np.max(np.linalg.norm(o.contour_mm - centre, axis=1)))
         if far > 5.0 * radius and plane.method == "homography":
