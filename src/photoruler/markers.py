@@ -194,16 +194,16 @@ def detect_markers(
     full = pyr.base  # BGR or gray: ours converts only the crops around the markers
     ours = refinement in ("edges", "model")
     opencv_method = "none" if ours else refinement
-    if ours:
-        small, f = _scaled(pyr)
-    else:
-        # OpenCV's refiners need the full-resolution image to do their job.
-        small, f = to_gray(full), 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
-    coarse = _coarse_search(det, pyr, require_ids) if ours and f > 1.0 else None
+    coarse = None
+    if ours and _search_halvings(full.shape) > 0:
+        coarse = _coarse_search(det, pyr, require_ids)
     if coarse is not None:
         corners, found_ids, f = coarse
     else:
+        # the search image is converted only here: the coarse search usually stands
+        # (OpenCV's refiners need the full-resolution image to do their job)
+        small, f = _scaled(pyr) if ours else (to_gray(full), 1.0)
         corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:
         small, f = to_gray(full), 1.0
@@ -256,9 +256,9 @@ def _roi(image: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
     return crop.astype(np.float32), np.array([x0, y0], dtype=float)
 
 
-def _side_residual_px(side_pts: list[FloatArray]) -> float | None:
+def _side_residual_px(fits: list[_Inliers]) -> float | None:
     """RMS of the sides' line-fit residuals (the corner-noise measure of edge_residual_px)."""
-    res = [f[2] for f in (fit_line(p) for p in side_pts if len(p) >= 4) if f is not None]
+    res = [f[2] for f in fits]
     return float(np.sqrt(np.mean(np.square(res)))) if res else None
 
 
@@ -280,16 +280,18 @@ def _refine_ours(
         _edges_fit(roi, pts - off, bits=bits)
         for (_, pts), (roi, off) in zip(found, rois, strict=True)
     ]
-    locking = _pooled_locking([(f[1], f[2]) for f in first if f[0] is not None])
+    # each fit's plain line fits of its last side points are reused, not refitted
+    fitted = [f for f in first if f[0] is not None]
+    locking = _pooled_locking([(f[1], f[2]) for f in fitted], fits=[f[3] for f in fitted])
     out: list[tuple[FloatArray | None, str, float | None]] = []
     for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
-        residual = _side_residual_px(fit[1]) if fit[0] is not None else None
+        residual = _side_residual_px(fit[3]) if fit[0] is not None else None
         local = pts - off
         edges = fit[0]
         if edges is not None and locking is not None:
             # refit the last sides' points: the corrected corners are a fraction of a pixel
             # from the plain ones, too close to change where the profiles fall
-            lines = _fit_sides(fit[1], fit[2], locking)
+            lines = _fit_sides(fit[1], fit[2], locking, fits=fit[3])
             edges = None if lines is None else _corners_of(lines, local)
         start = local if edges is None else edges
         side = float(np.mean(np.linalg.norm(np.roll(local, -1, axis=0) - local, axis=1)))
@@ -367,13 +369,13 @@ def edge_points(
     )
     q_in = max(2, int(0.3 * reach_px / ds))
     q_out = max(2, int(0.3 * reach_out / ds))
-    outside = np.median(prof[:, :q_out], axis=1)
-    inside = np.median(prof[:, -q_in:], axis=1)
-    contrast = inside - outside
-    if abs(float(np.median(contrast))) < 12.0:
+    outside = _row_medians(prof[:, :q_out])
+    inside = _row_medians(prof[:, -q_in:])
+    contrast = float(np.median(inside - outside))
+    if abs(contrast) < 12.0:
         return np.zeros((0, 2))
     mid = 0.5 * (inside + outside)
-    d = (prof - mid[:, None]) * np.sign(np.median(contrast))  # < 0 outside-like, > 0 inside-like
+    d = (prof - mid[:, None]) * np.sign(contrast)  # < 0 outside-like, > 0 inside-like
     cross = (d[:, :-1] < 0) & (d[:, 1:] >= 0)
     # the crossing nearest the expected edge (s = 0)
     dist = np.where(cross, np.abs(s[:-1])[None, :], np.inf)
@@ -387,6 +389,16 @@ def edge_points(
     return np.asarray(base[good] + pos[good, None] * normal[None, :])
 
 
+def _row_medians(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=1)`` of a finite 2-D array, to the bit (the middle value, or the
+    mean of the middle two), by a sort: several times faster on the short rows of profiles."""
+    n = a.shape[1]
+    s = np.sort(a, axis=1)
+    if n % 2:
+        return s[:, n // 2]
+    return np.asarray((s[:, n // 2 - 1] + s[:, n // 2]) / 2.0)
+
+
 def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
     """Total-least-squares line through points, robust to outliers.
 
@@ -396,9 +408,10 @@ def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
     return None if fit is None else fit[:3]
 
 
-def _fit_line_inliers(
-    points: FloatArray,
-) -> tuple[FloatArray, FloatArray, float, np.ndarray] | None:
+_Inliers = tuple[FloatArray, FloatArray, float, np.ndarray]  # fit_line's, and its inlier mask
+
+
+def _fit_line_inliers(points: FloatArray) -> _Inliers | None:
     """``fit_line`` and the mask of the points it kept."""
     pts = np.asarray(points, dtype=np.float64)
     keep = np.ones(len(pts), dtype=bool)
@@ -509,8 +522,9 @@ class _Side:
     slope: float = 0.0
 
     @classmethod
-    def of(cls, pts: FloatArray, inward: FloatArray) -> _Side | None:
-        fit = _fit_line_inliers(pts)
+    def of(cls, pts: FloatArray, inward: FloatArray, fit: _Inliers | None = None) -> _Side | None:
+        """The side of ``pts``; ``fit``: their ``_fit_line_inliers``, when already made."""
+        fit = _fit_line_inliers(pts) if fit is None else fit
         if fit is None:
             return None
         c, d, _, keep = fit
@@ -575,7 +589,11 @@ class _Side:
 
 
 def _fit_sides(
-    side_pts: list[FloatArray], normals: list[FloatArray], locking: FloatArray | None
+    side_pts: list[FloatArray],
+    normals: list[FloatArray],
+    locking: FloatArray | None,
+    *,
+    fits: list[_Inliers] | None = None,
 ) -> list[tuple[FloatArray, FloatArray, float]] | None:
     """Lines of the 4 sides (as ``fit_line``), corrected for pixel locking.
 
@@ -589,14 +607,15 @@ def _fit_sides(
     modelled as a function of the phase (``_locking_basis``, node values ``locking`` from
     ``_pooled_locking``; None: no correction) and taken off the sides that cross fewer
     than ``_LOCK_MAX_SWEEP_PX`` rows; each is the line that, shifted by the error at its
-    own feet, fits its points.
+    own feet, fits its points. ``fits``: the points' ``_fit_line_inliers``, when already made.
     """
     out = []
-    for pts, inward in zip(side_pts, normals, strict=True):
+    plain: Sequence[_Inliers | None] = fits if fits is not None else [None] * len(side_pts)
+    for pts, inward, made in zip(side_pts, normals, plain, strict=True):
         if locking is None or _phase_sweep(pts) >= _LOCK_MAX_SWEEP_PX:
-            fit = fit_line(pts)
+            fit = fit_line(pts) if made is None else made[:3]
         else:
-            side = _Side.of(pts, inward)
+            side = _Side.of(pts, inward, made)
             if side is not None:
                 side.solve(locking)
             fit = None if side is None else side.line()
@@ -613,6 +632,8 @@ def _phase_sweep(pts: FloatArray) -> float:
 
 def _pooled_locking(
     samples: list[tuple[list[FloatArray], list[FloatArray]]],
+    *,
+    fits: list[list[_Inliers]] | None = None,
 ) -> FloatArray | None:
     """The locking error's node values, fitted to the sides of several markers together.
 
@@ -620,13 +641,17 @@ def _pooled_locking(
     nodes jointly with a line per side (eliminated side by side), the error taken at the
     points' feet on the current lines; the nodes are then made monotone (``_monotone``) and
     the lines refitted with them (``_Side.solve``), for ``_LOCK_ROUNDS`` rounds. None when
-    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``.
+    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``. ``fits``:
+    each marker's sides' ``_fit_line_inliers``, when already made.
     """
+    made: Sequence[Sequence[_Inliers | None]] = (
+        fits if fits is not None else [[None] * len(p) for p, _ in samples]
+    )
     sides = [
         side
-        for pts_list, normals in samples
-        for pts, inward in zip(pts_list, normals, strict=True)
-        if (side := _Side.of(pts, inward)) is not None
+        for (pts_list, normals), marker_fits in zip(samples, made, strict=True)
+        for pts, inward, fit in zip(pts_list, normals, marker_fits, strict=True)
+        if (side := _Side.of(pts, inward, fit)) is not None
     ]
     m = _LOCK_NODES
     nodes = None
@@ -682,9 +707,15 @@ def _edges_fit(
     bits: int,
     iterations: int = 2,
     locking: FloatArray | None = None,
-) -> tuple[FloatArray | None, list[FloatArray], list[FloatArray]]:
-    """``refine_corners_by_edges``, and the last side points and inward normals it used."""
-    none: tuple[FloatArray | None, list[FloatArray], list[FloatArray]] = (None, [], [])
+) -> tuple[FloatArray | None, list[FloatArray], list[FloatArray], list[_Inliers]]:
+    """``refine_corners_by_edges``, and the last side points and inward normals it used, with
+    their plain ``_fit_line_inliers`` (one per side; none of them None)."""
+    none: tuple[FloatArray | None, list[FloatArray], list[FloatArray], list[_Inliers]] = (
+        None,
+        [],
+        [],
+        [],
+    )
     corners = np.asarray(corners_px, dtype=np.float64).copy()
     start = corners.copy()
     # orientation: inward normal of side TL->TR is +90° from the side's direction if clockwise
@@ -715,14 +746,18 @@ def _edges_fit(
                 return none
             side_pts.append(pts)
             normals.append(inward)
-        lines = _fit_sides(side_pts, normals, locking)
+        fits = [_fit_line_inliers(p) for p in side_pts]
+        if any(f is None for f in fits):
+            return none  # as _fit_sides would: a side without a line
+        plain = [f for f in fits if f is not None]
+        lines = _fit_sides(side_pts, normals, locking, fits=plain)
         if lines is None:
             return none
         new = _corners_of(lines, start)
         if new is None:
             return none
         corners = np.asarray(new, dtype=np.float64)
-    return corners, side_pts, normals
+    return corners, side_pts, normals, plain
 
 
 def _corners_of(
