@@ -12,6 +12,7 @@ from photoruler.markers import (
     _fit_sides,
     _marker_cells,
     _pooled_locking,
+    _row_medians,
     detect_markers,
     edge_residual_px,
     fit_line,
@@ -313,3 +314,10 @@ def test_a_named_marker_missing_from_the_coarse_search_is_searched_for_as_usual(
     asked = detect_markers(Pyramid(image), dictionary=big.dictionary, require_ids=[tiny.id])
     assert default == [big.id]
     assert sorted(d.id for d in asked) == sorted([big.id, tiny.id])
+
+
+def test_row_medians_are_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(2)
+    for n in range(1, 25):  # odd and even rows, repeated values
+        a = np.round(rng.normal(100, 40, (30, n)))
+        assert np.array_equal(_row_medians(a), np.median(a, axis=1))

@@ -14,7 +14,14 @@ import pytest
 import photoruler
 from conftest import match, rendered
 from photoruler.synth import phone_exif
-from photoruler.thickness import _MIN_SUPPORT, _best_wall, estimate_thickness
+from photoruler.thickness import (
+    _MIN_SUPPORT,
+    _best_wall,
+    _channel_max,
+    _inside,
+    _median,
+    estimate_thickness,
+)
 from photoruler.types import LoadedImage
 
 SEEDS = (1002, 1008, 1009, 1011)
@@ -172,3 +179,45 @@ def test_footprint_is_smaller_than_the_outline_everywhere():
     for a, b in zip(plain.objects, m.objects, strict=True):
         assert b.area_mm2 < a.area_mm2
         assert np.isfinite(b.contour_mm).all()
+
+
+def _inside_whole_mask(outline_px, pts_px, margin_px):  # type: ignore[no-untyped-def]
+    """``_inside`` as it was first written: the outline's whole mask, eroded."""
+    lo = np.floor(outline_px.min(axis=0)).astype(int) - 2
+    hi = np.ceil(outline_px.max(axis=0)).astype(int) + 2
+    mask = np.zeros((hi[1] - lo[1] + 1, hi[0] - lo[0] + 1), np.uint8)
+    cv2.fillPoly(mask, [np.round((outline_px - lo) * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+    r = max(1, round(margin_px))
+    mask = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    ij = np.round(pts_px - lo).astype(int)
+    ok = (ij >= 0).all(axis=-1) & (ij < mask.shape[::-1]).all(axis=-1)
+    out = np.zeros(pts_px.shape[:-1], bool)
+    out[ok] = mask[ij[..., 1][ok], ij[..., 0][ok]] > 0
+    return out
+
+
+def test_inside_erodes_a_window_with_the_whole_masks_answer() -> None:
+    # star-shaped outlines and point clouds around them, some reaching past the mask's box
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(3, 120))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(5, 300) * rng.uniform(0.5, 1.0, n)
+        c = rng.uniform(-20, 2000, 2)
+        outline = np.stack([c[0] + rad * np.cos(ang), c[1] + rad * np.sin(ang)], axis=1)
+        pts = c + rng.normal(0, rng.uniform(5, 400), (int(rng.integers(1, 40)), 50, 2))
+        margin = float(rng.choice([0.4, 3.0, 5.0]))
+        got = _inside(outline, pts, margin)
+        assert np.array_equal(got, _inside_whole_mask(outline, pts, margin))
+
+
+def test_channel_max_and_median_match_numpy_to_the_bit() -> None:
+    rng = np.random.default_rng(4)
+    score = np.where(rng.random((3, 20, 30)) < 0.3, rng.random((3, 20, 30)), 0.0)
+    score[1, 0, :5] = score[0, 0, :5]  # ties go to the first channel, as argmax's
+    best, chan = _channel_max(score.astype(np.float32))
+    assert np.array_equal(chan, np.argmax(score.astype(np.float32), axis=0))
+    assert np.array_equal(best, score.astype(np.float32).max(axis=0))
+    for n in range(1, 12):
+        v = rng.normal(0, 1, n)
+        assert _median(v) == float(np.median(v))

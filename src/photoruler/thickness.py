@@ -93,23 +93,32 @@ def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
 
 
 def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.ndarray:
-    """Whether each point lies inside ``outline_px`` by more than ``margin_px``."""
+    """Whether each point lies inside ``outline_px`` by more than ``margin_px``.
+
+    The outline's mask (its bounding box and 2 px) is eroded only over the points' own box
+    and the erosion's reach: the profiles of one side cover a fraction of a large object,
+    and within its reach of a point the erosion meets no edge the whole mask does not have.
+    """
     lo = np.floor(outline_px.min(axis=0)).astype(int) - 2
     hi = np.ceil(outline_px.max(axis=0)).astype(int) + 2
     mask = np.zeros((hi[1] - lo[1] + 1, hi[0] - lo[0] + 1), np.uint8)
     poly = np.round((outline_px - lo) * 16).astype(np.int32)
     cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, shift=4)
-    r = max(1, round(margin_px))
-    mask = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
     ij = np.round(pts_px - lo).astype(int)
-    ok = (
-        (ij[..., 0] >= 0)
-        & (ij[..., 0] < mask.shape[1])
-        & (ij[..., 1] >= 0)
-        & (ij[..., 1] < mask.shape[0])
-    )
+    ix, iy = ij[..., 0], ij[..., 1]
+    ok = (ix >= 0) & (ix < mask.shape[1]) & (iy >= 0) & (iy < mask.shape[0])
     out = np.zeros(pts_px.shape[:-1], bool)
-    out[ok] = mask[ij[..., 1][ok], ij[..., 0][ok]] > 0
+    if not ok.any():
+        return out
+    r = max(1, round(margin_px))
+    x, y = ix[ok], iy[ok]
+    # the window eroded: the points' box and the erosion's reach
+    x0, y0 = max(int(x.min()) - r, 0), max(int(y.min()) - r, 0)
+    x1, y1 = min(int(x.max()) + r + 1, mask.shape[1]), min(int(y.max()) + r + 1, mask.shape[0])
+    win = cv2.erode(
+        mask[y0:y1, x0:x1], cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    )
+    out[ok] = win[y - y0, x - x0] > 0
     return out
 
 
@@ -124,26 +133,31 @@ def _within(
     n, nt = prof.shape[:2]
     inside = _inside(outline_px, pts_px, _EDGE_MARGIN_PX)
     inside[:, :start] = False
-    entered = np.cumsum(inside, axis=1) > 0
-    first = np.where(entered.any(axis=1), np.argmax(entered, axis=1), nt)
-    left = np.cumsum((entered & ~inside) | ~allowed, axis=1) > 0
-    last = np.maximum(np.sum(~left, axis=1) - 1, 0)
+    cols = np.arange(nt)
+    first = _first_true(inside)
+    entered = cols[None, :] >= first[:, None]
+    cut = _first_true((entered & ~inside) | ~allowed)  # the first sample left out
+    left = cols[None, :] >= cut[:, None]
+    last = np.maximum(cut - 1, 0)
     fill = prof[np.arange(n), last][:, None, :]
     return np.where(left[..., None], fill, prof), first, last
+
+
+def _first_true(a: np.ndarray) -> np.ndarray:
+    """Index of each row's first True, or the row's length where it has none."""
+    return np.where(a.any(axis=1), np.argmax(a, axis=1), a.shape[1])
 
 
 def _gradients(prof: np.ndarray) -> np.ndarray:
     """Smoothed signed gradient along each profile ``(n, T, C)``, per channel: ``(C, n, T)``.
 
-    In float32: these arrays are the bulk of the work.
+    In float32: these arrays are the bulk of the work. The channels are blurred as one image
+    of ``C n`` rows: the blur does not reach across rows (sigmaY=0.01 makes a 1-tap kernel).
     """
-    out = []
-    for c in range(prof.shape[2]):
-        sm = cv2.GaussianBlur(
-            np.ascontiguousarray(prof[:, :, c], dtype=np.float32), (0, 0), sigmaX=1.5, sigmaY=0.01
-        )
-        out.append(np.gradient(sm, axis=1))
-    return np.stack(out)
+    n, nt, c = prof.shape
+    rows = np.ascontiguousarray(np.moveaxis(prof, 2, 0).reshape(c * n, nt), dtype=np.float32)
+    sm = cv2.GaussianBlur(rows, (0, 0), sigmaX=1.5, sigmaY=0.01)
+    return np.gradient(sm.reshape(c, n, nt), axis=2)
 
 
 def _step_scores(
@@ -178,8 +192,19 @@ def _step_scores(
     rng = np.abs(prof[:, -3:].mean(axis=1) - inner)
     gain = (4.0 / (rng.T + _NOISE_LEVELS)).astype(mag.dtype)
     score = np.where(peak, mag * gain[:, :, None], mag.dtype.type(0.0))
-    chan = np.argmax(score, axis=0)
-    return np.take_along_axis(score, chan[None], axis=0)[0], chan, edge
+    best, chan = _channel_max(score)
+    return best, chan, edge
+
+
+def _channel_max(score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The maximum of ``(C, n, T)`` over its channels, and the first channel that has it (as
+    ``np.argmax(axis=0)``, which is several times slower over so short an axis)."""
+    best = score[0].copy()
+    chan = np.zeros(best.shape, dtype=np.intp)
+    for c in range(1, score.shape[0]):
+        chan[score[c] > best] = c
+        np.maximum(best, score[c], out=best)
+    return best, chan
 
 
 def _peak_offset(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -240,21 +265,31 @@ def _best_wall(
     pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])  # (M, n) predicted widths
     tol = np.maximum(_AGREE * pred, tol_mm)
     hit = np.abs(d[None, :, :] - pred[:, :, None]) <= tol[:, :, None]  # (M, n, K)
-    share = hit.any(axis=2).mean(axis=1)
+    ray_hit = hit[:, :, 0].copy()  # hit.any(axis=2), by slices: reducing so short an axis is slow
+    for k in range(1, hit.shape[2]):
+        ray_hit |= hit[:, :, k]
+    share = ray_hit.mean(axis=1)
     # a ray's steps strewn evenly over its search would meet a window of 2 tol this often
     span = np.maximum(span_mm, 1e-6)
     chance = np.minimum(1.0, found.sum(axis=1)[None, :] * 2.0 * tol / span[None, :]).mean(axis=1)
     support = (share - chance) / np.maximum(1.0 - chance, 1e-6)
     strength = np.where(hit, val[None], 0.0).sum(axis=(1, 2)) / (val.size * val.max())
     b = int(np.argmax(support + 1e-3 * strength))  # ties: the stronger steps
-    rays = np.nonzero(hit[b].any(axis=1))[0]
+    rays = np.nonzero(ray_hit[b])[0]
     k = np.argmax(hit[b][rays], axis=1)  # the strongest agreeing step of each ray
     return _Wall(
-        height_mm=float(np.median(heights[rays, k])),
+        height_mm=_median(heights[rays, k]),
         support=float(support[b]),
         rays=rays,
         steps=order[rays, k],
     )
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a finite 1-D array, to the bit, without its overhead (a sort)."""
+    s = np.sort(values)
+    n = len(s)
+    return float(s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0)
 
 
 def _band_contrast(
