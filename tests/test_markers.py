@@ -321,3 +321,22 @@ def test_row_medians_are_numpys_to_the_bit() -> None:
     for n in range(1, 25):  # odd and even rows, repeated values
         a = np.round(rng.normal(100, 40, (30, n)))
         assert np.array_equal(_row_medians(a), np.median(a, axis=1))
+
+
+@pytest.mark.parametrize("category", ["flat", "tilt_steep", "tiny"])
+def test_edge_fit_reads_only_the_converted_window(category: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The edge fit converts only its profiles' reach around a marker to float: from start
+    corners anywhere within the move it allows, it gives the corners of the whole region."""
+    import photoruler.markers as mk
+
+    case = synthetic_case(SEEDS[0], category)
+    rng = np.random.default_rng(1)
+    truth = case.corners_px
+    starts = [truth + rng.uniform(-1, 1, (4, 2)) * mk._max_move_px(truth) * f for f in (0.3, 0.7)]
+    found = [(case.marker_id, s) for s in starts]
+    windowed = mk._refine_ours(case.image, found, case.dictionary, "edges")
+    monkeypatch.setattr(mk, "_edges_reach_px", lambda pts, refinement: None)
+    whole = mk._refine_ours(case.image, found, case.dictionary, "edges")
+    for (a, method_a, res_a), (b, method_b, res_b) in zip(windowed, whole, strict=True):
+        assert method_a == method_b and res_a == res_b
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a, b))

@@ -58,6 +58,8 @@ _REFINE = {
 
 _REACH_IN = 0.6  # profile reach inside the black border, in modules (chosen on the real photos)
 _REACH_OUT = 0.6  # and outside, into the quiet zone
+_REACH_IN_MAX_PX = 20.0  # ... but at most this far inside
+_REACH_OUT_MAX_PX = 30.0  # and outside
 _TRIM = 0.03  # fraction of each side left out at both ends (chosen on real and synthetic photos)
 _MODEL_BELOW_PX = 16.0  # "edges" hands markers narrower than this to the model fit
 _MODEL_MAX_SPAN_PX = 48.0  # the model fit uses every pixel of markers up to this wide
@@ -242,18 +244,32 @@ def detect_markers(
     return out
 
 
-def _roi(image: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
-    """Float gray copy of the region around a marker, and its offset (x0, y0)."""
+def _roi(
+    image: np.ndarray, pts: FloatArray, *, reach_px: float | None = None
+) -> tuple[np.ndarray, FloatArray]:
+    """Float gray copy of the region around a marker, and its offset (x0, y0).
+
+    ``reach_px``: only the pixels within this distance of the marker's bounding box are
+    converted, the rest of the region is left 0 (for the edge fit, whose profiles reach no
+    further; the region keeps its extent and offset, which set the float32 sample grid).
+    """
     side = float(np.max(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
     pad = int(np.ceil(0.5 * side + 8))
     h, w = image.shape[:2]
-    x0 = max(0, int(np.floor(pts[:, 0].min())) - pad)
-    y0 = max(0, int(np.floor(pts[:, 1].min())) - pad)
-    x1 = min(w, int(np.ceil(pts[:, 0].max())) + pad + 1)
-    y1 = min(h, int(np.ceil(pts[:, 1].max())) + pad + 1)
+    lo = np.floor(pts.min(axis=0)).astype(int)
+    hi = np.ceil(pts.max(axis=0)).astype(int)
+    x0, y0 = max(0, int(lo[0]) - pad), max(0, int(lo[1]) - pad)
+    x1, y1 = min(w, int(hi[0]) + pad + 1), min(h, int(hi[1]) + pad + 1)
+    off = np.array([x0, y0], dtype=float)
     # the crop converted, not the photo: only the marker's surroundings are sampled
-    crop = to_gray(image[y0:y1, x0:x1])
-    return crop.astype(np.float32), np.array([x0, y0], dtype=float)
+    if reach_px is None or int(np.ceil(reach_px)) >= pad:
+        return to_gray(image[y0:y1, x0:x1]).astype(np.float32), off
+    r = int(np.ceil(reach_px))
+    wx0, wy0 = max(x0, int(lo[0]) - r), max(y0, int(lo[1]) - r)
+    wx1, wy1 = min(x1, int(hi[0]) + r + 1), min(y1, int(hi[1]) + r + 1)
+    roi = np.zeros((y1 - y0, x1 - x0), np.float32)  # pages never written stay unmapped
+    roi[wy0 - y0 : wy1 - y0, wx0 - x0 : wx1 - x0] = to_gray(image[wy0:wy1, wx0:wx1])
+    return roi, off
 
 
 def _side_residual_px(fits: list[_Inliers]) -> float | None:
@@ -275,7 +291,7 @@ def _refine_ours(
     better, while the 640x480 webcam JPEGs have 0.2-0.3 px.
     """
     bits = _marker_bits(dictionary)
-    rois = [_roi(image, pts) for _, pts in found]
+    rois = [_roi(image, pts, reach_px=_edges_reach_px(pts, refinement)) for _, pts in found]
     first = [
         _edges_fit(roi, pts - off, bits=bits)
         for (_, pts), (roi, off) in zip(found, rois, strict=True)
@@ -305,6 +321,16 @@ def _refine_ours(
                 continue
         out.append((None, "none", None) if edges is None else (edges + off, "edges", residual))
     return out
+
+
+def _edges_reach_px(pts: FloatArray, refinement: str) -> float | None:
+    """How far from a marker's box ``_refine_ours`` samples the photo (None: all of its
+    region, for the model fit): the edge profiles' reach, from corners at most
+    ``_max_move_px`` off the detector's, and a pixel for the bilinear samples."""
+    side = float(np.mean(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
+    if refinement == "model" or side < _MODEL_BELOW_PX + 1.0:  # a pixel to spare
+        return None
+    return _max_move_px(pts) + max(_REACH_IN_MAX_PX, _REACH_OUT_MAX_PX) + 2.0
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
@@ -374,14 +400,18 @@ def edge_points(
     contrast = float(np.median(inside - outside))
     if abs(contrast) < 12.0:
         return np.zeros((0, 2))
-    mid = 0.5 * (inside + outside)
-    d = (prof - mid[:, None]) * np.sign(contrast)  # < 0 outside-like, > 0 inside-like
+    mid = 0.5 * (inside + outside)[:, None]
+    # < 0 outside-like, > 0 inside-like (the sign of a zero does not matter below)
+    d = prof - mid if contrast > 0 else mid - prof
     cross = (d[:, :-1] < 0) & (d[:, 1:] >= 0)
-    # the crossing nearest the expected edge (s = 0)
-    dist = np.where(cross, np.abs(s[:-1])[None, :], np.inf)
-    j = np.argmin(dist, axis=1)
-    has = np.isfinite(dist[np.arange(len(t)), j])
+    # the crossing nearest the expected edge (s = 0): the first one in the order of |s|
+    # (ties to the lower index, as argmin's)
+    nearest = np.argsort(np.abs(s[:-1]), kind="stable")
+    ranked = cross[:, nearest]
     rows = np.arange(len(t))
+    k = np.argmax(ranked, axis=1)
+    has = ranked[rows, k]
+    j = nearest[k]
     a, b = d[rows, j], d[rows, j + 1]
     with np.errstate(invalid="ignore", divide="ignore"):
         pos = s[j] + ds * (-a / (b - a))
@@ -423,7 +453,7 @@ def _fit_line_inliers(points: FloatArray) -> _Inliers | None:
         direction = vt[0]
         normal = np.array([-direction[1], direction[0]])
         r = (pts - c) @ normal
-        mad = np.median(np.abs(r[keep])) * 1.4826 + 1e-3
+        mad = float(_row_medians(np.abs(r[keep])[None, :])[0]) * 1.4826 + 1e-3
         new_keep = np.abs(r) < max(3.0 * mad, 0.05)
         if np.array_equal(new_keep, keep):
             break
@@ -724,8 +754,8 @@ def _edges_fit(
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
         module = float(np.min(sides)) / (bits + 2)
-        reach = float(np.clip(_REACH_IN * module, 1.5, 20.0))
-        reach_out = float(np.clip(_REACH_OUT * module, 1.5, 30.0))
+        reach = float(np.clip(_REACH_IN * module, 1.5, _REACH_IN_MAX_PX))
+        reach_out = float(np.clip(_REACH_OUT * module, 1.5, _REACH_OUT_MAX_PX))
         side_pts: list[FloatArray] = []
         normals: list[FloatArray] = []
         for k in range(4):
@@ -774,10 +804,15 @@ def _corners_of(
             return None
         new.append(p)
     corners = np.array(new)
-    side = float(np.mean(np.linalg.norm(np.roll(start, -1, axis=0) - start, axis=1)))
-    if np.max(np.linalg.norm(corners - start, axis=1)) > max(2.0, 0.15 * side):
+    if np.max(np.linalg.norm(corners - start, axis=1)) > _max_move_px(start):
         return None
     return corners
+
+
+def _max_move_px(start: FloatArray) -> float:
+    """How far the edge fit may move a corner from the detector's ``start`` corners."""
+    side = float(np.mean(np.linalg.norm(np.roll(start, -1, axis=0) - start, axis=1)))
+    return max(2.0, 0.15 * side)
 
 
 def edge_residual_px(
