@@ -264,7 +264,8 @@ def _best_wall(
         return None
     pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])  # (M, n) predicted widths
     tol = np.maximum(_AGREE * pred, tol_mm)
-    hit = np.abs(d[None, :, :] - pred[:, :, None]) <= tol[:, :, None]  # (M, n, K)
+    off = np.subtract(d[None, :, :], pred[:, :, None])  # (M, n, K), taken apart in place
+    hit = np.abs(off, out=off) <= tol[:, :, None]
     ray_hit = hit[:, :, 0].copy()  # hit.any(axis=2), by slices: reducing so short an axis is slow
     for k in range(1, hit.shape[2]):
         ray_hit |= hit[:, :, k]
