@@ -20,6 +20,7 @@ from photoruler.thickness import (
     _channel_max,
     _inside,
     _median,
+    _rays,
     estimate_thickness,
 )
 from photoruler.types import LoadedImage
@@ -211,8 +212,10 @@ def test_inside_erodes_a_window_with_the_whole_masks_answer() -> None:
         assert np.array_equal(got, _inside_whole_mask(outline, pts, margin))
 
 
-def test_channel_max_and_median_match_numpy_to_the_bit() -> None:
+def test_channel_max_median_and_rays_match_numpy_to_the_bit() -> None:
     rng = np.random.default_rng(4)
+    q, u, t = rng.normal(0, 300, (7, 2)), rng.normal(0, 1, (7, 2)), np.arange(-3, 40) * 0.37
+    assert np.array_equal(_rays(q, u, t), q[:, None, :] + t[None, :, None] * u[:, None, :])
     score = np.where(rng.random((3, 20, 30)) < 0.3, rng.random((3, 20, 30)), 0.0)
     score[1, 0, :5] = score[0, 0, :5]  # ties go to the first channel, as argmax's
     best, chan = _channel_max(score.astype(np.float32))

@@ -92,6 +92,18 @@ def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
     return v[: len(flat)].reshape(*shape, v.shape[1])
 
 
+def _rays(start: FloatArray, direction: FloatArray, t: FloatArray) -> FloatArray:
+    """``start + t direction`` for each of ``(n, 2)`` starts and ``(T,)`` steps: ``(n, T, 2)``.
+
+    Axis by axis: numpy's loops over a last axis of 2 (or 3 channels) are several times
+    slower than over the T samples; the values are the same.
+    """
+    out = np.empty((len(start), len(t), 2))
+    for c in range(2):
+        out[:, :, c] = start[:, None, c] + t[None, :] * direction[:, None, c]
+    return out
+
+
 def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.ndarray:
     """Whether each point lies inside ``outline_px`` by more than ``margin_px``.
 
@@ -104,8 +116,8 @@ def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.
     mask = np.zeros((hi[1] - lo[1] + 1, hi[0] - lo[0] + 1), np.uint8)
     poly = np.round((outline_px - lo) * 16).astype(np.int32)
     cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, shift=4)
-    ij = np.round(pts_px - lo).astype(int)
-    ix, iy = ij[..., 0], ij[..., 1]
+    ix = np.round(pts_px[..., 0] - lo[0]).astype(int)  # per axis: see _rays
+    iy = np.round(pts_px[..., 1] - lo[1]).astype(int)
     ok = (ix >= 0) & (ix < mask.shape[1]) & (iy >= 0) & (iy < mask.shape[0])
     out = np.zeros(pts_px.shape[:-1], bool)
     if not ok.any():
@@ -140,7 +152,10 @@ def _within(
     left = cols[None, :] >= cut[:, None]
     last = np.maximum(cut - 1, 0)
     fill = prof[np.arange(n), last][:, None, :]
-    return np.where(left[..., None], fill, prof), first, last
+    out = np.empty_like(prof)
+    for c in range(prof.shape[2]):  # per channel: see _rays
+        np.copyto(out[:, :, c], np.where(left, fill[:, :, c], prof[:, :, c]))
+    return out, first, last
 
 
 def _first_true(a: np.ndarray) -> np.ndarray:
@@ -264,17 +279,24 @@ def _best_wall(
         return None
     pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])  # (M, n) predicted widths
     tol = np.maximum(_AGREE * pred, tol_mm)
-    off = np.subtract(d[None, :, :], pred[:, :, None])  # (M, n, K), taken apart in place
-    hit = np.abs(off, out=off) <= tol[:, :, None]
-    ray_hit = hit[:, :, 0].copy()  # hit.any(axis=2), by slices: reducing so short an axis is slow
-    for k in range(1, hit.shape[2]):
+    m, n, nk = len(cand), *d.shape
+    # (M, n, K), step by step: broadcasting along so short a last axis is several times slower
+    hit = np.empty((m, n, nk), dtype=bool)
+    off = np.empty((m, n))
+    for k in range(nk):
+        np.subtract(d[None, :, k], pred, out=off)
+        np.less_equal(np.abs(off, out=off), tol, out=hit[:, :, k])
+    ray_hit = hit[:, :, 0].copy()  # hit.any(axis=2)
+    for k in range(1, nk):
         ray_hit |= hit[:, :, k]
     share = ray_hit.mean(axis=1)
     # a ray's steps strewn evenly over its search would meet a window of 2 tol this often
     span = np.maximum(span_mm, 1e-6)
     chance = np.minimum(1.0, found.sum(axis=1)[None, :] * 2.0 * tol / span[None, :]).mean(axis=1)
     support = (share - chance) / np.maximum(1.0 - chance, 1e-6)
-    strength = np.where(hit, val[None], 0.0).sum(axis=(1, 2)) / (val.size * val.max())
+    # as the sum over (n, K) of each candidate's agreeing scores, on rows of n K (one axis)
+    agreeing = np.where(hit.reshape(m, n * nk), val.reshape(1, n * nk), 0.0)
+    strength = agreeing.sum(axis=1) / (val.size * val.max())
     b = int(np.argmax(support + 1e-3 * strength))  # ties: the stronger steps
     rays = np.nonzero(ray_hit[b])[0]
     k = np.argmax(hit[b][rays], axis=1)  # the strongest agreeing step of each ray
@@ -339,7 +361,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     step = max(0.1, mm_per_px * 0.5)
     pre = int(np.ceil(_OUTSIDE_PX * mm_per_px / step))  # samples outside the outline
     t = np.arange(-pre, int(reach / step)) * step
-    pts_mm = q[idx, None, :] + t[None, :, None] * u[idx, None, :]
+    pts_mm = _rays(q[idx], u[idx], t)
     pts_px = plane.to_image(pts_mm.reshape(-1, 2)).reshape(len(idx), len(t), 2)
     prof = _sample(gray, pts_px)
     start = pre + max(2, round(4 * mm_per_px / step))  # past the outline's own edge
@@ -372,7 +394,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     back = back[:: max(1, len(back) // 60)]
     if len(back) >= 6 and abs(near_c) > 0:
         inward = -normal[back]
-        pts_b = q[back, None, :] + t[None, :, None] * inward[:, None, :]
+        pts_b = _rays(q[back], inward, t)
         px_b = plane.to_image(pts_b.reshape(-1, 2)).reshape(len(back), len(t), 2)
         prof_b = _sample(gray, px_b)
         prof_b, first_b, _ = _within(
