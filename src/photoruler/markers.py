@@ -386,9 +386,14 @@ def edge_points(
     base = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
     ds = max(0.2, (reach_px + reach_out) / 100.0)
     s = np.arange(-reach_out, reach_px + 1e-9, ds)
-    # the sample grid straight into remap's two float32 maps, (n_along, n_s) each
-    mx = (base[:, 0, None] + s[None, :] * normal[0]).astype(np.float32)
-    my = (base[:, 1, None] + s[None, :] * normal[1]).astype(np.float32)
+    # the sample grid straight into remap's two float32 maps, (n_along, n_s) each: summed in
+    # float64 and rounded once on the way out (as .astype(np.float32) of the sum)
+    mx = np.add(
+        base[:, 0, None], s[None, :] * normal[0], out=np.empty((n_along, len(s)), np.float32)
+    )
+    my = np.add(
+        base[:, 1, None], s[None, :] * normal[1], out=np.empty((n_along, len(s)), np.float32)
+    )
     prof = np.asarray(
         cv2.remap(gray_f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
         dtype=np.float64,

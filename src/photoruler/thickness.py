@@ -76,20 +76,22 @@ class _Wall:
 def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
     """Bilinear samples of ``image`` at ``(..., 2)`` points: shape ``(..., C)`` (C = 1 for gray)."""
     shape = pts_px.shape[:-1]
-    flat = pts_px.reshape(-1, 2).astype(np.float32)
-    cols = min(max(len(flat), 1), 4096)
-    rows = -(-len(flat) // cols)
-    pad = np.zeros((rows * cols, 2), np.float32)
-    pad[: len(flat)] = flat
+    flat = pts_px.reshape(-1, 2)
+    n = len(flat)
+    cols = min(max(n, 1), 4096)
+    rows = -(-n // cols)
+    # remap's two float32 maps, written straight from the points (zeros pad the last row)
+    maps = np.zeros((2, rows * cols), np.float32)
+    maps[0, :n], maps[1, :n] = flat[:, 0], flat[:, 1]
     v = cv2.remap(
         image,
-        np.ascontiguousarray(pad[:, 0].reshape(rows, cols)),
-        np.ascontiguousarray(pad[:, 1].reshape(rows, cols)),
+        maps[0].reshape(rows, cols),
+        maps[1].reshape(rows, cols),
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
     v = np.asarray(v, dtype=np.float64).reshape(rows * cols, -1)
-    return v[: len(flat)].reshape(*shape, v.shape[1])
+    return v[:n].reshape(*shape, v.shape[1])
 
 
 def _rays(start: FloatArray, direction: FloatArray, t: FloatArray) -> FloatArray:
