@@ -425,8 +425,9 @@ def edge_points(
 
 
 def _row_medians(a: np.ndarray) -> np.ndarray:
-    """``np.median(a, axis=1)`` of a finite 2-D array, to the bit (the middle value, or the
-    mean of the middle two), by a sort: several times faster on the short rows of profiles."""
+    """``np.median(a, axis=1)`` of a finite 2-D array with at least one column, to the bit
+    (the middle value, or the mean of the middle two), by a sort: several times faster on the
+    short rows of profiles."""
     n = a.shape[1]
     s = np.sort(a, axis=1)
     if n % 2:

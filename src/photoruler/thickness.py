@@ -314,6 +314,8 @@ def _median(values: np.ndarray) -> float:
     """``np.median`` of a finite 1-D array, to the bit, without its overhead (a sort)."""
     s = np.sort(values)
     n = len(s)
+    if n == 0:
+        return float("nan")  # as np.median's (without its warning)
     return float(s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0)
 
 
