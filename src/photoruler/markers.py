@@ -58,6 +58,8 @@ _REFINE = {
 
 _REACH_IN = 0.6  # profile reach inside the black border, in modules (chosen on the real photos)
 _REACH_OUT = 0.6  # and outside, into the quiet zone
+_REACH_IN_MAX_PX = 20.0  # ... but at most this far inside
+_REACH_OUT_MAX_PX = 30.0  # and outside
 _TRIM = 0.03  # fraction of each side left out at both ends (chosen on real and synthetic photos)
 _MODEL_BELOW_PX = 16.0  # "edges" hands markers narrower than this to the model fit
 _MODEL_MAX_SPAN_PX = 48.0  # the model fit uses every pixel of markers up to this wide
@@ -194,16 +196,16 @@ def detect_markers(
     full = pyr.base  # BGR or gray: ours converts only the crops around the markers
     ours = refinement in ("edges", "model")
     opencv_method = "none" if ours else refinement
-    if ours:
-        small, f = _scaled(pyr)
-    else:
-        # OpenCV's refiners need the full-resolution image to do their job.
-        small, f = to_gray(full), 1.0
     det = _detector(dictionary, inverted=inverted, refinement=opencv_method)
-    coarse = _coarse_search(det, pyr, require_ids) if ours and f > 1.0 else None
+    coarse = None
+    if ours and _search_halvings(full.shape) > 0:
+        coarse = _coarse_search(det, pyr, require_ids)
     if coarse is not None:
         corners, found_ids, f = coarse
     else:
+        # the search image is converted only here: the coarse search usually stands
+        # (OpenCV's refiners need the full-resolution image to do their job)
+        small, f = _scaled(pyr) if ours else (to_gray(full), 1.0)
         corners, found_ids, _ = det.detectMarkers(small)
     if (found_ids is None or len(found_ids) == 0) and f > 1.0:
         small, f = to_gray(full), 1.0
@@ -242,23 +244,37 @@ def detect_markers(
     return out
 
 
-def _roi(image: np.ndarray, pts: FloatArray) -> tuple[np.ndarray, FloatArray]:
-    """Float gray copy of the region around a marker, and its offset (x0, y0)."""
+def _roi(
+    image: np.ndarray, pts: FloatArray, *, reach_px: float | None = None
+) -> tuple[np.ndarray, FloatArray]:
+    """Float gray copy of the region around a marker, and its offset (x0, y0).
+
+    ``reach_px``: only the pixels within this distance of the marker's bounding box are
+    converted, the rest of the region is left 0 (for the edge fit, whose profiles reach no
+    further; the region keeps its extent and offset, which set the float32 sample grid).
+    """
     side = float(np.max(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
     pad = int(np.ceil(0.5 * side + 8))
     h, w = image.shape[:2]
-    x0 = max(0, int(np.floor(pts[:, 0].min())) - pad)
-    y0 = max(0, int(np.floor(pts[:, 1].min())) - pad)
-    x1 = min(w, int(np.ceil(pts[:, 0].max())) + pad + 1)
-    y1 = min(h, int(np.ceil(pts[:, 1].max())) + pad + 1)
+    lo = np.floor(pts.min(axis=0)).astype(int)
+    hi = np.ceil(pts.max(axis=0)).astype(int)
+    x0, y0 = max(0, int(lo[0]) - pad), max(0, int(lo[1]) - pad)
+    x1, y1 = min(w, int(hi[0]) + pad + 1), min(h, int(hi[1]) + pad + 1)
+    off = np.array([x0, y0], dtype=float)
     # the crop converted, not the photo: only the marker's surroundings are sampled
-    crop = to_gray(image[y0:y1, x0:x1])
-    return crop.astype(np.float32), np.array([x0, y0], dtype=float)
+    if reach_px is None or int(np.ceil(reach_px)) >= pad:
+        return to_gray(image[y0:y1, x0:x1]).astype(np.float32), off
+    r = int(np.ceil(reach_px))
+    wx0, wy0 = max(x0, int(lo[0]) - r), max(y0, int(lo[1]) - r)
+    wx1, wy1 = min(x1, int(hi[0]) + r + 1), min(y1, int(hi[1]) + r + 1)
+    roi = np.zeros((y1 - y0, x1 - x0), np.float32)  # pages never written stay unmapped
+    roi[wy0 - y0 : wy1 - y0, wx0 - x0 : wx1 - x0] = to_gray(image[wy0:wy1, wx0:wx1])
+    return roi, off
 
 
-def _side_residual_px(side_pts: list[FloatArray]) -> float | None:
+def _side_residual_px(fits: list[_Inliers]) -> float | None:
     """RMS of the sides' line-fit residuals (the corner-noise measure of edge_residual_px)."""
-    res = [f[2] for f in (fit_line(p) for p in side_pts if len(p) >= 4) if f is not None]
+    res = [f[2] for f in fits]
     return float(np.sqrt(np.mean(np.square(res)))) if res else None
 
 
@@ -275,21 +291,23 @@ def _refine_ours(
     better, while the 640x480 webcam JPEGs have 0.2-0.3 px.
     """
     bits = _marker_bits(dictionary)
-    rois = [_roi(image, pts) for _, pts in found]
+    rois = [_roi(image, pts, reach_px=_edges_reach_px(pts, refinement)) for _, pts in found]
     first = [
         _edges_fit(roi, pts - off, bits=bits)
         for (_, pts), (roi, off) in zip(found, rois, strict=True)
     ]
-    locking = _pooled_locking([(f[1], f[2]) for f in first if f[0] is not None])
+    # each fit's plain line fits of its last side points are reused, not refitted
+    fitted = [f for f in first if f[0] is not None]
+    locking = _pooled_locking([(f[1], f[2]) for f in fitted], fits=[f[3] for f in fitted])
     out: list[tuple[FloatArray | None, str, float | None]] = []
     for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
-        residual = _side_residual_px(fit[1]) if fit[0] is not None else None
+        residual = _side_residual_px(fit[3]) if fit[0] is not None else None
         local = pts - off
         edges = fit[0]
         if edges is not None and locking is not None:
             # refit the last sides' points: the corrected corners are a fraction of a pixel
             # from the plain ones, too close to change where the profiles fall
-            lines = _fit_sides(fit[1], fit[2], locking)
+            lines = _fit_sides(fit[1], fit[2], locking, fits=fit[3])
             edges = None if lines is None else _corners_of(lines, local)
         start = local if edges is None else edges
         side = float(np.mean(np.linalg.norm(np.roll(local, -1, axis=0) - local, axis=1)))
@@ -303,6 +321,16 @@ def _refine_ours(
                 continue
         out.append((None, "none", None) if edges is None else (edges + off, "edges", residual))
     return out
+
+
+def _edges_reach_px(pts: FloatArray, refinement: str) -> float | None:
+    """How far from a marker's box ``_refine_ours`` samples the photo (None: all of its
+    region, for the model fit): the edge profiles' reach, from corners at most
+    ``_max_move_px`` off the detector's, and a pixel for the bilinear samples."""
+    side = float(np.mean(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)))
+    if refinement == "model" or side < _MODEL_BELOW_PX + 1.0:  # a pixel to spare
+        return None
+    return _max_move_px(pts) + max(_REACH_IN_MAX_PX, _REACH_OUT_MAX_PX) + 2.0
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
@@ -358,33 +386,53 @@ def edge_points(
     base = p0[None, :] + t[:, None] * (p1 - p0)[None, :]
     ds = max(0.2, (reach_px + reach_out) / 100.0)
     s = np.arange(-reach_out, reach_px + 1e-9, ds)
-    # the sample grid straight into remap's two float32 maps, (n_along, n_s) each
-    mx = (base[:, 0, None] + s[None, :] * normal[0]).astype(np.float32)
-    my = (base[:, 1, None] + s[None, :] * normal[1]).astype(np.float32)
+    # the sample grid straight into remap's two float32 maps, (n_along, n_s) each: summed in
+    # float64 and rounded once on the way out (as .astype(np.float32) of the sum)
+    mx = np.add(
+        base[:, 0, None], s[None, :] * normal[0], out=np.empty((n_along, len(s)), np.float32)
+    )
+    my = np.add(
+        base[:, 1, None], s[None, :] * normal[1], out=np.empty((n_along, len(s)), np.float32)
+    )
     prof = np.asarray(
         cv2.remap(gray_f, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
         dtype=np.float64,
     )
     q_in = max(2, int(0.3 * reach_px / ds))
     q_out = max(2, int(0.3 * reach_out / ds))
-    outside = np.median(prof[:, :q_out], axis=1)
-    inside = np.median(prof[:, -q_in:], axis=1)
-    contrast = inside - outside
-    if abs(float(np.median(contrast))) < 12.0:
+    outside = _row_medians(prof[:, :q_out])
+    inside = _row_medians(prof[:, -q_in:])
+    contrast = float(np.median(inside - outside))
+    if abs(contrast) < 12.0:
         return np.zeros((0, 2))
-    mid = 0.5 * (inside + outside)
-    d = (prof - mid[:, None]) * np.sign(np.median(contrast))  # < 0 outside-like, > 0 inside-like
+    mid = 0.5 * (inside + outside)[:, None]
+    # < 0 outside-like, > 0 inside-like (the sign of a zero does not matter below)
+    d = prof - mid if contrast > 0 else mid - prof
     cross = (d[:, :-1] < 0) & (d[:, 1:] >= 0)
-    # the crossing nearest the expected edge (s = 0)
-    dist = np.where(cross, np.abs(s[:-1])[None, :], np.inf)
-    j = np.argmin(dist, axis=1)
-    has = np.isfinite(dist[np.arange(len(t)), j])
+    # the crossing nearest the expected edge (s = 0): the first one in the order of |s|
+    # (ties to the lower index, as argmin's)
+    nearest = np.argsort(np.abs(s[:-1]), kind="stable")
+    ranked = cross[:, nearest]
     rows = np.arange(len(t))
+    k = np.argmax(ranked, axis=1)
+    has = ranked[rows, k]
+    j = nearest[k]
     a, b = d[rows, j], d[rows, j + 1]
     with np.errstate(invalid="ignore", divide="ignore"):
         pos = s[j] + ds * (-a / (b - a))
     good = has & np.isfinite(pos)
     return np.asarray(base[good] + pos[good, None] * normal[None, :])
+
+
+def _row_medians(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=1)`` of a finite 2-D array with at least one column, to the bit
+    (the middle value, or the mean of the middle two), by a sort: several times faster on the
+    short rows of profiles."""
+    n = a.shape[1]
+    s = np.sort(a, axis=1)
+    if n % 2:
+        return s[:, n // 2]
+    return np.asarray((s[:, n // 2 - 1] + s[:, n // 2]) / 2.0)
 
 
 def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
@@ -396,9 +444,10 @@ def fit_line(points: FloatArray) -> tuple[FloatArray, FloatArray, float] | None:
     return None if fit is None else fit[:3]
 
 
-def _fit_line_inliers(
-    points: FloatArray,
-) -> tuple[FloatArray, FloatArray, float, np.ndarray] | None:
+_Inliers = tuple[FloatArray, FloatArray, float, np.ndarray]  # fit_line's, and its inlier mask
+
+
+def _fit_line_inliers(points: FloatArray) -> _Inliers | None:
     """``fit_line`` and the mask of the points it kept."""
     pts = np.asarray(points, dtype=np.float64)
     keep = np.ones(len(pts), dtype=bool)
@@ -410,7 +459,7 @@ def _fit_line_inliers(
         direction = vt[0]
         normal = np.array([-direction[1], direction[0]])
         r = (pts - c) @ normal
-        mad = np.median(np.abs(r[keep])) * 1.4826 + 1e-3
+        mad = float(_row_medians(np.abs(r[keep])[None, :])[0]) * 1.4826 + 1e-3
         new_keep = np.abs(r) < max(3.0 * mad, 0.05)
         if np.array_equal(new_keep, keep):
             break
@@ -509,8 +558,9 @@ class _Side:
     slope: float = 0.0
 
     @classmethod
-    def of(cls, pts: FloatArray, inward: FloatArray) -> _Side | None:
-        fit = _fit_line_inliers(pts)
+    def of(cls, pts: FloatArray, inward: FloatArray, fit: _Inliers | None = None) -> _Side | None:
+        """The side of ``pts``; ``fit``: their ``_fit_line_inliers``, when already made."""
+        fit = _fit_line_inliers(pts) if fit is None else fit
         if fit is None:
             return None
         c, d, _, keep = fit
@@ -575,7 +625,11 @@ class _Side:
 
 
 def _fit_sides(
-    side_pts: list[FloatArray], normals: list[FloatArray], locking: FloatArray | None
+    side_pts: list[FloatArray],
+    normals: list[FloatArray],
+    locking: FloatArray | None,
+    *,
+    fits: list[_Inliers] | None = None,
 ) -> list[tuple[FloatArray, FloatArray, float]] | None:
     """Lines of the 4 sides (as ``fit_line``), corrected for pixel locking.
 
@@ -589,14 +643,15 @@ def _fit_sides(
     modelled as a function of the phase (``_locking_basis``, node values ``locking`` from
     ``_pooled_locking``; None: no correction) and taken off the sides that cross fewer
     than ``_LOCK_MAX_SWEEP_PX`` rows; each is the line that, shifted by the error at its
-    own feet, fits its points.
+    own feet, fits its points. ``fits``: the points' ``_fit_line_inliers``, when already made.
     """
     out = []
-    for pts, inward in zip(side_pts, normals, strict=True):
+    plain: Sequence[_Inliers | None] = fits if fits is not None else [None] * len(side_pts)
+    for pts, inward, made in zip(side_pts, normals, plain, strict=True):
         if locking is None or _phase_sweep(pts) >= _LOCK_MAX_SWEEP_PX:
-            fit = fit_line(pts)
+            fit = fit_line(pts) if made is None else made[:3]
         else:
-            side = _Side.of(pts, inward)
+            side = _Side.of(pts, inward, made)
             if side is not None:
                 side.solve(locking)
             fit = None if side is None else side.line()
@@ -613,6 +668,8 @@ def _phase_sweep(pts: FloatArray) -> float:
 
 def _pooled_locking(
     samples: list[tuple[list[FloatArray], list[FloatArray]]],
+    *,
+    fits: list[list[_Inliers]] | None = None,
 ) -> FloatArray | None:
     """The locking error's node values, fitted to the sides of several markers together.
 
@@ -620,13 +677,17 @@ def _pooled_locking(
     nodes jointly with a line per side (eliminated side by side), the error taken at the
     points' feet on the current lines; the nodes are then made monotone (``_monotone``) and
     the lines refitted with them (``_Side.solve``), for ``_LOCK_ROUNDS`` rounds. None when
-    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``.
+    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``. ``fits``:
+    each marker's sides' ``_fit_line_inliers``, when already made.
     """
+    made: Sequence[Sequence[_Inliers | None]] = (
+        fits if fits is not None else [[None] * len(p) for p, _ in samples]
+    )
     sides = [
         side
-        for pts_list, normals in samples
-        for pts, inward in zip(pts_list, normals, strict=True)
-        if (side := _Side.of(pts, inward)) is not None
+        for (pts_list, normals), marker_fits in zip(samples, made, strict=True)
+        for pts, inward, fit in zip(pts_list, normals, marker_fits, strict=True)
+        if (side := _Side.of(pts, inward, fit)) is not None
     ]
     m = _LOCK_NODES
     nodes = None
@@ -682,9 +743,15 @@ def _edges_fit(
     bits: int,
     iterations: int = 2,
     locking: FloatArray | None = None,
-) -> tuple[FloatArray | None, list[FloatArray], list[FloatArray]]:
-    """``refine_corners_by_edges``, and the last side points and inward normals it used."""
-    none: tuple[FloatArray | None, list[FloatArray], list[FloatArray]] = (None, [], [])
+) -> tuple[FloatArray | None, list[FloatArray], list[FloatArray], list[_Inliers]]:
+    """``refine_corners_by_edges``, and the last side points and inward normals it used, with
+    their plain ``_fit_line_inliers`` (one per side; none of them None)."""
+    none: tuple[FloatArray | None, list[FloatArray], list[FloatArray], list[_Inliers]] = (
+        None,
+        [],
+        [],
+        [],
+    )
     corners = np.asarray(corners_px, dtype=np.float64).copy()
     start = corners.copy()
     # orientation: inward normal of side TL->TR is +90° from the side's direction if clockwise
@@ -693,8 +760,8 @@ def _edges_fit(
     for _ in range(iterations):
         sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
         module = float(np.min(sides)) / (bits + 2)
-        reach = float(np.clip(_REACH_IN * module, 1.5, 20.0))
-        reach_out = float(np.clip(_REACH_OUT * module, 1.5, 30.0))
+        reach = float(np.clip(_REACH_IN * module, 1.5, _REACH_IN_MAX_PX))
+        reach_out = float(np.clip(_REACH_OUT * module, 1.5, _REACH_OUT_MAX_PX))
         side_pts: list[FloatArray] = []
         normals: list[FloatArray] = []
         for k in range(4):
@@ -715,14 +782,18 @@ def _edges_fit(
                 return none
             side_pts.append(pts)
             normals.append(inward)
-        lines = _fit_sides(side_pts, normals, locking)
+        fits = [_fit_line_inliers(p) for p in side_pts]
+        if any(f is None for f in fits):
+            return none  # as _fit_sides would: a side without a line
+        plain = [f for f in fits if f is not None]
+        lines = _fit_sides(side_pts, normals, locking, fits=plain)
         if lines is None:
             return none
         new = _corners_of(lines, start)
         if new is None:
             return none
         corners = np.asarray(new, dtype=np.float64)
-    return corners, side_pts, normals
+    return corners, side_pts, normals, plain
 
 
 def _corners_of(
@@ -739,10 +810,15 @@ def _corners_of(
             return None
         new.append(p)
     corners = np.array(new)
-    side = float(np.mean(np.linalg.norm(np.roll(start, -1, axis=0) - start, axis=1)))
-    if np.max(np.linalg.norm(corners - start, axis=1)) > max(2.0, 0.15 * side):
+    if np.max(np.linalg.norm(corners - start, axis=1)) > _max_move_px(start):
         return None
     return corners
+
+
+def _max_move_px(start: FloatArray) -> float:
+    """How far the edge fit may move a corner from the detector's ``start`` corners."""
+    side = float(np.mean(np.linalg.norm(np.roll(start, -1, axis=0) - start, axis=1)))
+    return max(2.0, 0.15 * side)
 
 
 def edge_residual_px(
