@@ -197,8 +197,11 @@ def run(
     *,
     exif: bool = True,
     first_seed: int = 1000,
+    working_size_px: int | None = None,
 ) -> list[str]:
-    """Run the benchmark; returns the markdown table lines."""
+    """Run the benchmark; returns the markdown table lines (``working_size_px``: photoruler's
+    segmentation working copy, None for its default)."""
+    base = {"working_size_px": working_size_px} if working_size_px else {}
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -213,7 +216,7 @@ def run(
             # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
             photo = LoadedImage(pixels=img, exif=phone_exif(scene.camera)) if exif else img
             t0 = time.perf_counter()
-            m = _measure(photo, mk)
+            m = _measure(photo, mk, **base)
             if m is None:
                 pr.failed_images += 1
             else:
@@ -236,7 +239,7 @@ def run(
                 _score(
                     pr_h,
                     truth,
-                    _reported(_measure(photo, mk, camera=cam)),
+                    _reported(_measure(photo, mk, camera=cam, **base)),
                     time.perf_counter() - t0,
                 )
             if cat == "thick":  # a refused photo scores as nothing found, as above
@@ -251,11 +254,17 @@ def run(
                     for o in (m.objects if m is not None else ())
                 }
                 t0 = time.perf_counter()
-                m1 = _measure(photo, mk, object_height_mm=heights) if m is not None else None
+                m1 = (
+                    _measure(photo, mk, object_height_mm=heights, **base) if m is not None else None
+                )
                 _score(pr_h, truth, _reported(m1), time.perf_counter() - t0, kind="footprint")
                 if exif:  # the same without the EXIF focal length (a screenshot, a scan)
                     t0 = time.perf_counter()
-                    m3 = _measure(img, mk, object_height_mm=heights) if m is not None else None
+                    m3 = (
+                        _measure(img, mk, object_height_mm=heights, **base)
+                        if m is not None
+                        else None
+                    )
                     _score(pr_n, truth, _reported(m3), time.perf_counter() - t0, kind="footprint")
         rows = [pr.row(cat, "photoruler")]
         if cat == "thick":
@@ -295,10 +304,23 @@ def main() -> None:
         help="seed of the first scene (1000: the README's table; 30000, 40000: scenes the "
         "segmentation was never tuned on)",
     )
+    ap.add_argument(
+        "--working-size",
+        type=int,
+        default=None,
+        help="long side (px) of photoruler's segmentation working copy (default: photoruler's own)",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
-    lines = run(cats, args.images, size, exif=not args.no_exif, first_seed=args.first_seed)  # type: ignore[arg-type]
+    lines = run(
+        cats,
+        args.images,
+        size,  # type: ignore[arg-type]
+        exif=not args.no_exif,
+        first_seed=args.first_seed,
+        working_size_px=args.working_size,
+    )
     real: list[str] = []
     if not args.no_real:
         from real_photos import real_table
