@@ -376,6 +376,23 @@ def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
         assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
 
 
+def test_an_outline_shorter_than_the_smoothing_kernel_is_smoothed_round_its_loop() -> None:
+    """A small object on a coarse working copy has fewer outline points than the smoothing
+    kernel is wide (this raised a broadcasting error with ``working_size_px=512``); each
+    point is the kernel-weighted mean of its neighbours taken round the closed loop."""
+    rng = np.random.default_rng(5)
+    for n in (5, 6, 9, 40):
+        pts = rng.normal(size=(n, 2))
+        for sigma in (1.0, 4.5):
+            r = int(np.ceil(3 * sigma))
+            k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+            k /= k.sum()
+            want = np.array(
+                [sum(k[j + r] * pts[(i + j) % n] for j in range(-r, r + 1)) for i in range(n)]
+            )
+            np.testing.assert_allclose(seg._smooth_closed(pts, sigma), want, atol=1e-12)
+
+
 def test_circular_runs_are_every_run_of_true_wrapping_round():
     from photoruler.segment import _circular_runs, _short_runs
 

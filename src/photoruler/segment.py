@@ -1178,7 +1178,9 @@ def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
     r = int(np.ceil(3 * sigma))
     k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
     k /= k.sum()
-    ext = np.concatenate([pts[-r:], pts, pts[:r]])
+    # wrapped round by index: the kernel may be wider than a short outline (a small object
+    # on a coarse working copy has a few dozen points)
+    ext = pts[np.arange(-r, n + r) % n]
     xs = np.convolve(ext[:, 0], k, mode="valid")
     ys = np.convolve(ext[:, 1], k, mode="valid")
     return np.stack([xs, ys], axis=1)[:n]
