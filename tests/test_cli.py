@@ -263,3 +263,26 @@ def test_an_absurd_exif_focal_length_is_ignored_with_a_warning():
     )
     assert any("EXIF focal length 2000 mm" in w and "implausible" in w for w in m.warnings)
     assert m.plane.camera is not None and m.plane.camera.focal_source != "exif-35mm"
+
+
+def test_an_objects_flags_are_said_in_words_on_its_annotated_label():
+    from dataclasses import replace
+
+    from photoruler.report.annotate import annotate, object_label
+
+    image, _, _ = demo()
+    m = photoruler.measure(np.ascontiguousarray(image), marker_size_mm=50)
+    o = replace(m.objects[1], flags=())
+    sig = o.sigma_mm
+    assert sig is not None
+    plain = (
+        f"#{o.id} {o.length_mm:.1f} ± {1.96 * sig.length_mm:.1f} x "
+        f"{o.width_mm:.1f} ± {1.96 * sig.width_mm:.1f} mm"
+    )
+    assert object_label(o, "mm") == plain
+    flagged = replace(o, flags=("soft_outline", "likely_thick"))
+    assert object_label(flagged, "mm") == plain + " (soft outline, looks thick)"
+    # and it is drawn: the image with the flagged object differs where the labels are
+    one = replace(m, objects=(o,))
+    two = replace(m, objects=(flagged,))
+    assert not np.array_equal(annotate(image, one), annotate(image, two))

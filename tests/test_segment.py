@@ -9,6 +9,7 @@ import pytest
 import photoruler
 from conftest import match, rendered
 from photoruler import segment as seg
+from photoruler.report.annotate import object_label
 from photoruler.synth import phone_exif
 from photoruler.types import LoadedImage
 
@@ -368,6 +369,8 @@ def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
     for t, o, _ in match(objs, m.objects):
         assert o is not None and o.sigma_mm is not None
         assert ("soft_outline" in o.flags) is (t.name == name), t.name
+        # and the annotated image's label says so
+        assert ("(soft outline" in object_label(o, "mm")) is (t.name == name), t.name
         if t.name == name:
             assert any(w.startswith(f"object {o.id}'s outline is soft") for w in m.warnings)
             assert o.sigma_mm.width_mm > 1.0

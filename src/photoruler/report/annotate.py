@@ -7,7 +7,7 @@ import numpy as np
 
 from ..config import UNITS_PER_MM
 from ..geometry import STRAIGHT_BAND_PX, min_area_rect, rect_corners
-from ..types import ImageArray, Measurement
+from ..types import ImageArray, Measurement, ObjectMeasurement
 
 _COLOURS = [
     (60, 200, 60),
@@ -34,6 +34,23 @@ def label_text(
         f"{_fmt(o_length, units)} ± {_fmt(1.96 * sigma[0], units)} x "
         f"{_fmt(o_width, units)} ± {_fmt(1.96 * sigma[1], units)} {units}"
     )
+
+
+# what a flag means, said on the label: the number beside it is less sure than it looks
+_FLAG_WORDS = {
+    "soft_outline": "soft outline",
+    "likely_thick": "looks thick",
+    "outside_markers": "far from the marker",
+}
+
+
+def object_label(o: ObjectMeasurement, units: str) -> str:
+    """An object's label on the annotated image: ``"#3 177.2 ± 0.4 x 45.0 ± 0.3 mm"``, and
+    its flags in words (``"(soft outline)"``)."""
+    sig = (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None
+    text = f"#{o.id} " + label_text(o.length_mm, o.width_mm, sig, units)
+    words = [_FLAG_WORDS[f] for f in o.flags if f in _FLAG_WORDS]
+    return f"{text} ({', '.join(words)})" if words else text
 
 
 def _font(px: int):  # type: ignore[no-untyped-def]
@@ -90,8 +107,7 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
         cv2.polylines(
             out, [poly(box_px)], True, (0, 0, 255), max(1, thick // 2), cv2.LINE_AA, shift
         )
-        sig = (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None
-        labels.append((o, f"#{o.id} " + label_text(o.length_mm, o.width_mm, sig, units)))
+        labels.append((o, object_label(o, units)))
     pil_font = _font(max(11, round(diag / 95)))
     if pil_font is None:  # Hershey fonts have no ± or ×
         for o, text in labels:
