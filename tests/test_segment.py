@@ -301,10 +301,40 @@ def test_a_faint_outline_with_a_gap_is_closed_by_its_hull_and_a_penumbra_is_not(
         paper = np.ones((h, w), bool)  # the paper flooded everything
         seeds = np.array([[5, 5], [w - 6, 5]])
         planes = seg._Planes(edges, excess, gx, gy, mag, paper, diff)
-        out = seg._faint_objects(planes, 0.065, seeds, 400, 8.0)
+        boxes = seg._odd_boxes(paper, diff, 0.065, 400)
+        out = seg._faint_objects(planes, 0.065, seeds, 400, 8.0, boxes)
         assert bool(out[130, 160]) is found
         if found:  # the disc, not its shadow
             assert not out[130, 160 + 80] and not out[130 - 80, 160]
+
+
+def test_an_object_as_bright_as_its_shadow_is_found_by_its_hue_and_the_shadow_is_not() -> None:
+    """A light disc (radius 60 px) lying in a soft shadow, as bright as the shadowed paper
+    around it and its edge blurred (sigma 3 px: no step), but 3 % warmer in hue (red up, blue
+    down by 1.5 % each) is found by its hue; the shadow alone, which darkens the paper's
+    colours alike, is not, nor is a disc of the paper's own hue (5 % brighter)."""
+    h, w = 260, 320
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    r = np.hypot(xx - 160, yy - 130)
+    shade = 1.0 - 0.25 * np.clip(1.2 - r / 90.0, 0, 1)  # a soft shadow, deepest at the centre
+    disc = cv2.GaussianBlur(np.clip(60.5 - r, 0, 1), (0, 0), 3.0)
+    rng = np.random.default_rng(4)
+    warm, brighter = (-0.015, 0.0, 0.015), (0.05, 0.05, 0.05)
+    for tint, found in ((warm, True), (brighter, False), (None, False)):
+        bgr = np.stack([PAPER * shade] * 3, axis=2)
+        if tint is not None:
+            bgr *= 1.0 + np.asarray(tint)[None, None, :] * disc[..., None]
+        noisy = np.clip(bgr + rng.normal(0, 1.5, bgr.shape), 0, 255).astype(np.uint8)
+        logimg = seg._log_image(noisy)
+        diff = (logimg - np.float32(np.log(PAPER + seg._LOG_OFFSET))).astype(np.float32)
+        paper = np.ones((h, w), bool)  # the paper flooded everything
+        seeds = np.array([[5, 5], [w - 6, 5]])
+        boxes = seg._odd_boxes(paper, diff, 0.065, 400)
+        out = seg._hue_objects(paper, diff, 0.065, seeds, 400, 8.0, boxes)
+        assert bool(out[130, 160]) is found, tint
+        if found:  # the disc, to within its blur, and not its shadow
+            assert not out[130, 160 + 75] and not out[130 - 75, 160]
+            assert abs(np.count_nonzero(out) - np.pi * 60**2) < 0.15 * np.pi * 60**2
 
 
 def test_a_faint_object_fading_into_its_own_penumbra_is_not_reported_wide() -> None:

@@ -148,6 +148,20 @@ FAINT_MIN_OLD_PAPER = 0.5
 # larger than the edge's own step, the refinement cannot place the edge, and the object would be
 # measured up to 14 % wide (shadows seed 30019's pen): it stays lost
 FAINT_MIN_STEP_SHARE = 0.6
+# an object as bright as its own shadow beside it, its edge too blurred to pass for a step,
+# still differs from the paper in hue: a shadow darkens the paper's colours alike, so the log
+# colour less its channels' mean (the chroma) stays the paper's through the whole penumbra
+HUE_BOX_PX = 7  # working px: the chroma is averaged over this box (its noise falls 7x)
+HUE_NOISE_MULT = 5.0  # a hue must stand this many times the lit paper's median chroma out
+HUE_MIN = 0.008  # and at least this far (log units: a 0.8 % shift between channels)
+# an orthonormal basis of the plane of zero channel mean (the chroma of a log colour)
+_CHROMA_BASIS = np.array(
+    [
+        [1.0 / np.sqrt(2.0), 0.0, -1.0 / np.sqrt(2.0)],
+        [1.0 / np.sqrt(6.0), -2.0 / np.sqrt(6.0), 1.0 / np.sqrt(6.0)],
+    ],
+    dtype=np.float32,
+)
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -441,37 +455,102 @@ class _Planes:
         return _Planes(*(getattr(self, f.name)[sl] for f in fields(self)))
 
 
-def _faint_objects(
-    planes: _Planes, tol: float, seeds: np.ndarray, min_px: int, wide_half_px: float
-) -> np.ndarray:
-    """Mask of the objects the paper flooded through gaps in their faint outlines.
+def _odd_boxes(paper: np.ndarray, diff: np.ndarray, tol: float, min_px: int) -> np.ndarray:
+    """(K, 4) boxes (x0, y0, width, height) around the blobs of at least ``min_px`` pixels
+    inside the paper that are not paper-coloured (an object the paper flooded is one, and
+    so is a shadow): where ``_faint_objects`` and ``_hue_objects`` look, so that a photo with
+    none costs a colour test and a labelling.
 
-    Such an object is a blob of pixels inside the paper that are not paper-coloured (so is a
-    shadow): only the bounding boxes of blobs of at least ``min_px`` are searched (see
-    ``_faint_in_box``), so that a photo with none costs a colour test and a labelling.
+    At a quarter of the resolution (a sixteenth of the cost: the boxes are generous anyway).
+    Each blob's box is grown by half its size (its light parts may reach the outline) and
+    overlapping boxes are merged, so that an object's edge chains lie inside one box, clear of
+    its border.
     """
-    paper, diff, excess = planes.paper, planes.diff, planes.excess
-    h, w = paper.shape
-    out = np.zeros((h, w), bool)
-    # at a quarter of the resolution (a sixteenth of the cost: the boxes are generous anyway).
-    # Each blob's box is grown by half its size (its light parts may reach the outline) and
-    # overlapping boxes are merged, so that an object's edge chains lie inside one box, clear
-    # of its border
     odd = (paper[::4, ::4] & ~_within_all(diff[::4, ::4], tol)).view(np.uint8)
-    n, _, st, _ = cv2.connectedComponentsWithStats(odd, connectivity=8)
+    _, _, st, _ = cv2.connectedComponentsWithStats(odd, connectivity=8)
     boxes = np.zeros(odd.shape, np.uint8)
     for x0, y0, bw, bh, area in st[1:]:
         if 16 * area >= min_px:
             pad = FAINT_BOX_PAD_PX // 4 + max(bw, bh) // 2
             boxes[max(0, y0 - pad) : y0 + bh + pad, max(0, x0 - pad) : x0 + bw + pad] = 1
-    n, _, st, _ = cv2.connectedComponentsWithStats(boxes, connectivity=4)
-    if n < 2:
+    _, _, st, _ = cv2.connectedComponentsWithStats(boxes, connectivity=4)
+    return np.asarray(4 * st[1:, :4])
+
+
+def _faint_objects(
+    planes: _Planes,
+    tol: float,
+    seeds: np.ndarray,
+    min_px: int,
+    wide_half_px: float,
+    boxes: np.ndarray,
+) -> np.ndarray:
+    """Mask of the objects the paper flooded through gaps in their faint outlines, searched
+    in the ``boxes`` of ``_odd_boxes`` (see ``_faint_in_box``)."""
+    paper, excess = planes.paper, planes.excess
+    out = np.zeros(paper.shape, bool)
+    if len(boxes) == 0:
         return out
     noise = float(np.percentile(excess[::4, ::4][paper[::4, ::4]], FAINT_NOISE_PERCENTILE))
     high = max(FAINT_HIGH, FAINT_NOISE_MULT * noise)
-    for x0, y0, bw, bh, _ in 4 * st[1:]:
+    for x0, y0, bw, bh in boxes:
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         out[sl] |= _faint_in_box(planes.crop(sl), tol, seeds - [x0, y0], min_px, wide_half_px, high)
+    return out
+
+
+def _hue_objects(
+    paper: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    seeds: np.ndarray,
+    min_px: int,
+    wide_half_px: float,
+    boxes: np.ndarray,
+) -> np.ndarray:
+    """Mask of the objects the paper flooded that differ from it in hue (see ``HUE_MIN``):
+    in each of the ``boxes``, the paper pixels whose chroma, averaged over ``HUE_BOX_PX``
+    (found on a copy at half the resolution, good to 2 working px),
+    stands out of the lit paper's noise, in pieces of at least ``min_px`` that hold a disc of
+    radius ``wide_half_px`` (not the rim a coloured object's chroma blurs onto the paper
+    beside it), clear of the box's border and of the markers' quiet zones."""
+    out = np.zeros(paper.shape, bool)
+    if diff.ndim < 3 or diff.shape[2] < 3:
+        return out
+    ring = np.ones((3, 3), np.uint8)
+    k = max(2, (HUE_BOX_PX + 1) // 2)
+    for x0, y0, bw, bh in boxes:
+        sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
+        bh, bw = paper[sl].shape  # (a box may reach past the image's edge)
+        if bw < 4 or bh < 4:
+            continue
+        # at half the resolution (2x2 means: a quarter of the cost, the same averaging), the
+        # log colour less its mean, in an orthonormal basis of that plane (one pass of
+        # cv2.transform; numpy's reductions over a last axis of 3 are several times slower)
+        d = cv2.resize(diff[sl], (bw // 2, bh // 2), interpolation=cv2.INTER_AREA)
+        on_paper = paper[sl][: 2 * (bh // 2) : 2, : 2 * (bw // 2) : 2]
+        chroma = cv2.blur(cv2.transform(d, _CHROMA_BASIS), (k, k))
+        hue = cv2.magnitude(chroma[..., 0], chroma[..., 1])
+        lit = on_paper & _within_all(d, tol)
+        if 4 * np.count_nonzero(lit) < min_px:
+            continue
+        thr = max(HUE_MIN, HUE_NOISE_MULT * float(np.median(hue[::2, ::2][lit[::2, ::2]])))
+        cand = cv2.morphologyEx((on_paper & (hue > thr)).view(np.uint8), cv2.MORPH_OPEN, ring)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(cand, connectivity=8)
+        if n < 2:
+            continue
+        depth = cv2.distanceTransform(cand, cv2.DIST_L2, 3)
+        wide = np.bincount(lab[depth > wide_half_px / 2], minlength=n) > 0
+        acc = wide & (4 * st[:, 4] >= min_px)
+        acc[0] = False
+        acc[np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))] = False
+        sx, sy = (seeds[:, 0] - x0) // 2, (seeds[:, 1] - y0) // 2
+        inside = (sx >= 0) & (sy >= 0) & (sx < lab.shape[1]) & (sy < lab.shape[0])
+        acc[lab[sy[inside], sx[inside]]] = False
+        if acc.any():
+            got = np.repeat(np.repeat(np.take(acc, np.asarray(lab)), 2, axis=0), 2, axis=1)
+            out[y0 : y0 + got.shape[0], x0 : x0 + got.shape[1]] |= got
+    out &= paper
     return out
 
 
@@ -1020,9 +1099,18 @@ def segment_objects(
 
     # objects the paper flooded through the gaps in their faint outlines
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
+    boxes = _odd_boxes(paper, diff, tol, min_piece_px)
     faint = _faint_objects(
-        _Planes(edges, excess, gx, gy, mag, paper, diff), tol, seeds, min_piece_px, band_half_px
+        _Planes(edges, excess, gx, gy, mag, paper, diff),
+        tol,
+        seeds,
+        min_piece_px,
+        band_half_px,
+        boxes,
     )
+    # and those that differ from it in hue (their edge may be too blurred to be a step)
+    hued = _hue_objects(paper & ~faint, diff, tol, seeds, min_piece_px, band_half_px, boxes)
+    faint |= hued
     paper &= ~faint
 
     if search_polygon_mm is not None:
@@ -1045,6 +1133,7 @@ def segment_objects(
     if found_faint:  # rare: only then the extra images
         exc_near = cv2.dilate(excess, np.ones((5, 5), np.uint8))
         faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
+        hued_near = cv2.dilate(hued.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
     regions: list[tuple[float, FloatArray, bool, float]] = []
     border = 2
@@ -1059,8 +1148,12 @@ def segment_objects(
         mag_line = mag_near[ci[:, 1], ci[:, 0]]
         if float(np.median(mag_line)) < MIN_OUTLINE_EDGE and not (
             found_faint
-            and _faint_outline(
-                mag_line, exc_near[ci[:, 1], ci[:, 0]], faint_near[ci[:, 1], ci[:, 0]]
+            and (
+                _faint_outline(
+                    mag_line, exc_near[ci[:, 1], ci[:, 0]], faint_near[ci[:, 1], ci[:, 0]]
+                )
+                # an object told from the paper by its hue: a shadow has none
+                or float(np.mean(hued_near[ci[:, 1], ci[:, 0]])) > 0.5
             )
         ):
             continue
