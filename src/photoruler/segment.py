@@ -27,7 +27,11 @@ Method (see the README's "How it works"):
    thresholds above the paper's noise; a group of chains covering most of its convex hull is
    closed along the hull; the wide, not paper-coloured regions so cut out of the paper are
    objects, if their faint outline is a step all round (one fading into the object's own
-   penumbra cannot be placed by the refinement).
+   penumbra cannot be placed by the refinement). An object whose edge is too blurred for
+   that, but whose hue differs from the paper's, is found by its hue: a shadow darkens the
+   paper's colours alike, so the chroma (log colour less its channels' mean) is the paper's
+   through the whole penumbra, and a wide piece whose chroma stands out of the noise is not
+   paper.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
    the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
    of the refined outline: the coarse one carries the edge band). Two objects a few pixels
@@ -510,7 +514,7 @@ def _hue_objects(
 ) -> np.ndarray:
     """Mask of the objects the paper flooded that differ from it in hue (see ``HUE_MIN``):
     in each of the ``boxes``, the paper pixels whose chroma, averaged over ``HUE_BOX_PX``
-    (found on a copy at half the resolution, good to 2 working px),
+    (found on a copy at half the resolution, then traced at full resolution around each piece),
     stands out of the lit paper's noise, in pieces of at least ``min_px`` that hold a disc of
     radius ``wide_half_px`` (not the rim a coloured object's chroma blurs onto the paper
     beside it), clear of the box's border and of the markers' quiet zones."""
@@ -547,10 +551,32 @@ def _hue_objects(
         sx, sy = (seeds[:, 0] - x0) // 2, (seeds[:, 1] - y0) // 2
         inside = (sx >= 0) & (sy >= 0) & (sx < lab.shape[1]) & (sy < lab.shape[0])
         acc[lab[sy[inside], sx[inside]]] = False
-        if acc.any():
-            got = np.repeat(np.repeat(np.take(acc, np.asarray(lab)), 2, axis=0), 2, axis=1)
-            out[y0 : y0 + got.shape[0], x0 : x0 + got.shape[1]] |= got
-    out &= paper
+        for i in np.nonzero(acc)[0]:
+            # the piece's outline at full resolution, around it only: the same threshold on
+            # the chroma averaged over HUE_BOX_PX (as much averaging as the half-size copy's)
+            cx, cy, cw, ch = (2 * int(v) for v in st[i, :4])
+            pad = 2 * HUE_BOX_PX
+            xa, ya = max(0, x0 + cx - pad), max(0, y0 + cy - pad)
+            xb, yb = (
+                min(paper.shape[1], x0 + cx + cw + pad),
+                min(paper.shape[0], y0 + cy + ch + pad),
+            )
+            full = cv2.blur(cv2.transform(diff[ya:yb, xa:xb], _CHROMA_BASIS), (HUE_BOX_PX,) * 2)
+            above = paper[ya:yb, xa:xb] & (cv2.magnitude(full[..., 0], full[..., 1]) > thr)
+            piece = cv2.morphologyEx(above.view(np.uint8), cv2.MORPH_OPEN, ring)
+            # its part that overlaps the half-size piece
+            n2, lab2 = cv2.connectedComponents(piece, connectivity=8)
+            half = np.repeat(
+                np.repeat(lab[cy // 2 : (cy + ch) // 2, cx // 2 : (cx + cw) // 2] == i, 2, 0), 2, 1
+            )
+            hy, hx = y0 + cy - ya, x0 + cx - xa
+            core = lab2[hy : hy + half.shape[0], hx : hx + half.shape[1]][
+                half[: yb - ya - hy, : xb - xa - hx]
+            ]
+            keep = np.zeros(n2, bool)
+            keep[core] = True
+            keep[0] = False
+            out[ya:yb, xa:xb] |= np.take(keep, np.asarray(lab2))
     return out
 
 
