@@ -337,6 +337,30 @@ def test_an_object_as_bright_as_its_shadow_is_found_by_its_hue_and_the_shadow_is
             assert abs(np.count_nonzero(out) - np.pi * 60**2) < 0.15 * np.pi * 60**2
 
 
+@pytest.mark.parametrize(
+    ("seed", "name"), [(1010, "light_grey_rect"), (30006, "light_grey_circle")]
+)
+def test_a_light_object_deep_in_its_own_shadow_is_found_by_its_hue(seed: int, name: str) -> None:
+    """Shadows seeds 1010 and 30006: a light-grey object as bright as its shadow around it,
+    its edge blurred (no step, not even a faint one), was missed; its hue differs from the
+    paper's, a shadow's does not. The circle's edge refines (within 1.5 %); the rect's, on a
+    very noisy photo, does not, and its coarse outline is flagged soft, its 95 % interval
+    holding the truth. No other object changes."""
+    truth, m = _measured(seed, "shadows")
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and o.sigma_mm is not None, t.name
+        assert dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
+        if t.name == name and seed == 1010:
+            assert "soft_outline" in o.flags
+            assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+            assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+        else:
+            assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
+            assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
+
+
 def test_a_faint_object_fading_into_its_own_penumbra_is_not_reported_wide() -> None:
     """Shadows seed 30019: a light-grey pen whose long side fades into its own shadow's
     penumbra (its faint outline a step beside a ramp) read 14 % wide when found by that outline;
