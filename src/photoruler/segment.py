@@ -158,6 +158,10 @@ FAINT_MIN_STEP_SHARE = 0.6
 HUE_BOX_PX = 7  # working px: the chroma is averaged over this box (its noise falls 7x)
 HUE_NOISE_MULT = 5.0  # a hue must stand this many times the lit paper's median chroma out
 HUE_MIN = 0.008  # and at least this far (log units: a 0.8 % shift between channels)
+# a piece whose rim is more than HUE_BLEED_RIM not paper, and that not paper HUE_BLEED_RATIO
+# times as strongly hued as the piece, is chroma bled from its neighbours
+HUE_BLEED_RIM = 0.2
+HUE_BLEED_RATIO = 3.0
 # an orthonormal basis of the plane of zero channel mean (the chroma of a log colour)
 _CHROMA_BASIS = np.array(
     [
@@ -562,7 +566,13 @@ def _hue_objects(
                 min(paper.shape[0], y0 + cy + ch + pad),
             )
             full = cv2.blur(cv2.transform(diff[ya:yb, xa:xb], _CHROMA_BASIS), (HUE_BOX_PX,) * 2)
-            above = paper[ya:yb, xa:xb] & (cv2.magnitude(full[..., 0], full[..., 1]) > thr)
+            hue_full = cv2.magnitude(full[..., 0], full[..., 1])
+            # the noise at full resolution, from the lit paper around the piece (more than
+            # on the half-size copy: a 7 px box averages fewer pixels than 2x2 then 4x4)
+            lit_full = paper[ya:yb, xa:xb] & _within_all(diff[ya:yb, xa:xb], tol)
+            if np.count_nonzero(lit_full) >= HUE_BOX_PX**2:
+                thr = max(thr, HUE_NOISE_MULT * float(np.median(hue_full[lit_full])))
+            above = paper[ya:yb, xa:xb] & (hue_full > thr)
             piece = cv2.morphologyEx(above.view(np.uint8), cv2.MORPH_OPEN, ring)
             # its part that overlaps the half-size piece
             n2, lab2 = cv2.connectedComponents(piece, connectivity=8)
@@ -575,7 +585,24 @@ def _hue_objects(
             ]
             keep = np.zeros(n2, bool)
             keep[core] = True
+            # and wide at full resolution too (a rim of chroma beside two coloured objects,
+            # joined across the gap between them, is not)
+            depth2 = cv2.distanceTransform(piece, cv2.DIST_L2, 3)
+            keep &= np.bincount(lab2[depth2 > wide_half_px], minlength=n2) > 0
+            keep &= np.bincount(lab2.ravel(), minlength=n2) >= min_px
             keep[0] = False
+            crop_paper = paper[ya:yb, xa:xb]
+            for j in np.nonzero(keep)[0]:
+                # not chroma bled onto the paper from a strongly coloured object beside it
+                # (the gap between two red ones): the piece's hue is its own, not a fraction
+                # of its neighbours'
+                mine = (lab2 == j).view(np.uint8)
+                rim = (cv2.dilate(mine, np.ones((5, 5), np.uint8)) > 0) & (mine == 0)
+                other = rim & ~crop_paper
+                if np.count_nonzero(other) > HUE_BLEED_RIM * np.count_nonzero(rim) and float(
+                    np.median(hue_full[other])
+                ) > HUE_BLEED_RATIO * float(np.median(hue_full[mine > 0])):
+                    keep[j] = False
             out[ya:yb, xa:xb] |= np.take(keep, np.asarray(lab2))
     return out
 
