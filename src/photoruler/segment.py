@@ -170,6 +170,7 @@ _CHROMA_BASIS = np.array(
     ],
     dtype=np.float32,
 )
+_RING = np.ones((3, 3), np.uint8)  # a pixel all round
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -518,93 +519,123 @@ def _hue_objects(
 ) -> np.ndarray:
     """Mask of the objects the paper flooded that differ from it in hue (see ``HUE_MIN``):
     in each of the ``boxes``, the paper pixels whose chroma, averaged over ``HUE_BOX_PX``
-    (found on a copy at half the resolution, then traced at full resolution around each piece),
-    stands out of the lit paper's noise, in pieces of at least ``min_px`` that hold a disc of
-    radius ``wide_half_px`` (not the rim a coloured object's chroma blurs onto the paper
-    beside it), clear of the box's border and of the markers' quiet zones."""
+    (found on a copy at half the resolution, then traced at full resolution around each piece
+    by ``_hue_trace``), stands out of the lit paper's noise, in pieces of at least ``min_px``
+    that hold a disc of radius ``wide_half_px`` (not the rim a coloured object's chroma blurs
+    onto the paper beside it), clear of the box's border and of the markers' quiet zones."""
     out = np.zeros(paper.shape, bool)
     if diff.ndim < 3 or diff.shape[2] < 3:
         return out
-    ring = np.ones((3, 3), np.uint8)
     k = max(2, (HUE_BOX_PX + 1) // 2)
     for x0, y0, bw, bh in boxes:
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         bh, bw = paper[sl].shape  # (a box may reach past the image's edge)
         if bw < 4 or bh < 4:
             continue
-        # at half the resolution (2x2 means: a quarter of the cost, the same averaging), the
-        # log colour less its mean, in an orthonormal basis of that plane (one pass of
-        # cv2.transform; numpy's reductions over a last axis of 3 are several times slower)
+        # at half the resolution (2x2 means: a quarter of the cost, the same averaging)
         d = cv2.resize(diff[sl], (bw // 2, bh // 2), interpolation=cv2.INTER_AREA)
         on_paper = paper[sl][: 2 * (bh // 2) : 2, : 2 * (bw // 2) : 2]
-        chroma = cv2.blur(cv2.transform(d, _CHROMA_BASIS), (k, k))
-        hue = cv2.magnitude(chroma[..., 0], chroma[..., 1])
+        hue = _hue_map(d, k)
         lit = on_paper & _within_all(d, tol)
         if 4 * np.count_nonzero(lit) < min_px:
             continue
         thr = max(HUE_MIN, HUE_NOISE_MULT * float(np.median(hue[::2, ::2][lit[::2, ::2]])))
-        cand = cv2.morphologyEx((on_paper & (hue > thr)).view(np.uint8), cv2.MORPH_OPEN, ring)
+        cand = cv2.morphologyEx((on_paper & (hue > thr)).view(np.uint8), cv2.MORPH_OPEN, _RING)
         n, lab, st, _ = cv2.connectedComponentsWithStats(cand, connectivity=8)
         if n < 2:
             continue
-        depth = cv2.distanceTransform(cand, cv2.DIST_L2, 3)
-        wide = np.bincount(lab[depth > wide_half_px / 2], minlength=n) > 0
-        acc = wide & (4 * st[:, 4] >= min_px)
+        acc = _wide_regions(lab, cand == 0, n, wide_half_px / 2) & (4 * st[:, 4] >= min_px)
         acc[0] = False
-        acc[np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))] = False
+        acc[_border_labels(lab)] = False
         sx, sy = (seeds[:, 0] - x0) // 2, (seeds[:, 1] - y0) // 2
         inside = (sx >= 0) & (sy >= 0) & (sx < lab.shape[1]) & (sy < lab.shape[0])
         acc[lab[sy[inside], sx[inside]]] = False
         for i in np.nonzero(acc)[0]:
-            # the piece's outline at full resolution, around it only: the same threshold on
-            # the chroma averaged over HUE_BOX_PX (as much averaging as the half-size copy's)
-            cx, cy, cw, ch = (2 * int(v) for v in st[i, :4])
-            pad = 2 * HUE_BOX_PX
-            xa, ya = max(0, x0 + cx - pad), max(0, y0 + cy - pad)
-            xb, yb = (
-                min(paper.shape[1], x0 + cx + cw + pad),
-                min(paper.shape[0], y0 + cy + ch + pad),
+            cx, cy, cw, ch = (int(v) for v in st[i, :4])
+            half_piece = lab[cy : cy + ch, cx : cx + cw] == i
+            _hue_trace(
+                out,
+                paper,
+                diff,
+                tol,
+                thr,
+                half_piece,
+                (x0 + 2 * cx, y0 + 2 * cy),
+                min_px,
+                wide_half_px,
             )
-            full = cv2.blur(cv2.transform(diff[ya:yb, xa:xb], _CHROMA_BASIS), (HUE_BOX_PX,) * 2)
-            hue_full = cv2.magnitude(full[..., 0], full[..., 1])
-            # the noise at full resolution, from the lit paper around the piece (more than
-            # on the half-size copy: a 7 px box averages fewer pixels than 2x2 then 4x4)
-            lit_full = paper[ya:yb, xa:xb] & _within_all(diff[ya:yb, xa:xb], tol)
-            if np.count_nonzero(lit_full) >= HUE_BOX_PX**2:
-                thr = max(thr, HUE_NOISE_MULT * float(np.median(hue_full[lit_full])))
-            above = paper[ya:yb, xa:xb] & (hue_full > thr)
-            piece = cv2.morphologyEx(above.view(np.uint8), cv2.MORPH_OPEN, ring)
-            # its part that overlaps the half-size piece
-            n2, lab2 = cv2.connectedComponents(piece, connectivity=8)
-            half = np.repeat(
-                np.repeat(lab[cy // 2 : (cy + ch) // 2, cx // 2 : (cx + cw) // 2] == i, 2, 0), 2, 1
-            )
-            hy, hx = y0 + cy - ya, x0 + cx - xa
-            core = lab2[hy : hy + half.shape[0], hx : hx + half.shape[1]][
-                half[: yb - ya - hy, : xb - xa - hx]
-            ]
-            keep = np.zeros(n2, bool)
-            keep[core] = True
-            # and wide at full resolution too (a rim of chroma beside two coloured objects,
-            # joined across the gap between them, is not)
-            depth2 = cv2.distanceTransform(piece, cv2.DIST_L2, 3)
-            keep &= np.bincount(lab2[depth2 > wide_half_px], minlength=n2) > 0
-            keep &= np.bincount(lab2.ravel(), minlength=n2) >= min_px
-            keep[0] = False
-            crop_paper = paper[ya:yb, xa:xb]
-            for j in np.nonzero(keep)[0]:
-                # not chroma bled onto the paper from a strongly coloured object beside it
-                # (the gap between two red ones): the piece's hue is its own, not a fraction
-                # of its neighbours'
-                mine = (lab2 == j).view(np.uint8)
-                rim = (cv2.dilate(mine, np.ones((5, 5), np.uint8)) > 0) & (mine == 0)
-                other = rim & ~crop_paper
-                if np.count_nonzero(other) > HUE_BLEED_RIM * np.count_nonzero(rim) and float(
-                    np.median(hue_full[other])
-                ) > HUE_BLEED_RATIO * float(np.median(hue_full[mine > 0])):
-                    keep[j] = False
-            out[ya:yb, xa:xb] |= np.take(keep, np.asarray(lab2))
     return out
+
+
+def _hue_trace(
+    out: np.ndarray,
+    paper: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    thr: float,
+    half_piece: np.ndarray,
+    origin: tuple[int, int],
+    min_px: int,
+    wide_half_px: float,
+) -> None:
+    """Trace a piece ``_hue_objects`` found on the half-size copy (``half_piece``: its mask in
+    its bounding box there, whose top-left is full-resolution ``origin``) at full resolution,
+    around it only, into ``out``: the chroma averaged over ``HUE_BOX_PX`` above ``thr`` (or
+    above the full-resolution noise, where that is higher), its parts overlapping the piece
+    that are wide and large at full resolution too and are not chroma bled onto the paper
+    from strongly coloured objects beside them."""
+    h, w = paper.shape
+    pad = 2 * HUE_BOX_PX
+    ox, oy = origin
+    xa, ya = max(0, ox - pad), max(0, oy - pad)
+    xb = min(w, ox + 2 * half_piece.shape[1] + pad)
+    yb = min(h, oy + 2 * half_piece.shape[0] + pad)
+    crop_paper, crop_diff = paper[ya:yb, xa:xb], diff[ya:yb, xa:xb]
+    hue = _hue_map(crop_diff, HUE_BOX_PX)
+    # the noise at full resolution, from the lit paper around the piece (more than on the
+    # half-size copy: a 7 px box averages fewer pixels than 2x2 then 4x4)
+    lit = crop_paper & _within_all(crop_diff, tol)
+    if np.count_nonzero(lit) >= HUE_BOX_PX**2:
+        thr = max(thr, HUE_NOISE_MULT * float(np.median(hue[lit])))
+    piece = cv2.morphologyEx((crop_paper & (hue > thr)).view(np.uint8), cv2.MORPH_OPEN, _RING)
+    n, lab = cv2.connectedComponents(piece, connectivity=8)
+    # its parts that overlap the half-size piece
+    half = np.repeat(np.repeat(half_piece, 2, 0), 2, 1)
+    hy, hx = oy - ya, ox - xa
+    core = lab[hy : hy + half.shape[0], hx : hx + half.shape[1]][
+        half[: yb - ya - hy, : xb - xa - hx]
+    ]
+    keep = np.zeros(n, bool)
+    keep[core] = True
+    # and wide at full resolution too (a rim of chroma beside two coloured objects, joined
+    # across the gap between them, is not)
+    keep &= _wide_regions(lab, piece == 0, n, wide_half_px)
+    keep &= np.bincount(lab.ravel(), minlength=n) >= min_px
+    keep[0] = False
+    for j in np.nonzero(keep)[0]:
+        # not chroma bled onto the paper from a strongly coloured object beside it (the gap
+        # between two red ones): the piece's hue is its own, not a fraction of its neighbours'
+        mine = (lab == j).view(np.uint8)
+        rim = (cv2.dilate(mine, np.ones((5, 5), np.uint8)) > 0) & (mine == 0)
+        other = rim & ~crop_paper
+        if np.count_nonzero(other) > HUE_BLEED_RIM * np.count_nonzero(rim) and float(
+            np.median(hue[other])
+        ) > HUE_BLEED_RATIO * float(np.median(hue[mine > 0])):
+            keep[j] = False
+    out[ya:yb, xa:xb] |= np.take(keep, np.asarray(lab))
+
+
+def _hue_map(diff: np.ndarray, box_px: int) -> np.ndarray:
+    """The chroma's magnitude averaged over a ``box_px`` box: the log colour less its mean,
+    in an orthonormal basis of that plane (one pass of cv2.transform; numpy's reductions over
+    a last axis of 3 are several times slower)."""
+    chroma = cv2.blur(cv2.transform(diff, _CHROMA_BASIS), (box_px, box_px))
+    return np.asarray(cv2.magnitude(chroma[..., 0], chroma[..., 1]))
+
+
+def _border_labels(lab: np.ndarray) -> np.ndarray:
+    """The labels on a labelling's border rows and columns."""
+    return np.unique(np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]]))
 
 
 def _faint_in_box(
@@ -681,7 +712,7 @@ def _faint_in_box(
         # the faint chains may close an outline themselves: the regions are looked at either way
         _close_by_hull(cut, mine, on[sl], paper[sl], min_px, disc)
         n2, lab2, areas2, band2 = _regions(cut)
-        border = np.unique(np.concatenate([lab2[0], lab2[-1], lab2[:, 0], lab2[:, -1]]))
+        border = _border_labels(lab2)
         means = _region_means(lab2, diff[sl], n2)
         coloured = np.max(np.abs(means), axis=1) >= tol
         old = np.bincount(lab2.ravel(), weights=paper[sl].ravel(), minlength=n2)
