@@ -118,6 +118,13 @@ COARSE_EDGE_WIDTH_WORKING_PX = 2.5
 # piece's width, as where a corner touches a pen's end; a cut across one object (a light stripe
 # of its texture) is as long as the object is wide there, and stays.
 NECK_MAX_WIDTH_FRACTION = 0.5
+# ... or this fraction where the pieces differ in colour by more than this many tolerances
+# (clutter 10006 at 12 MP: a light-grey polygon and a green rect 4 working px apart, joined
+# over 9 px, 0.69 of the rect's width); a stripe across one object has its colour both sides
+NECK_DISTINCT_WIDTH_FRACTION = 0.8
+NECK_DISTINCT_COLOUR_TOL_MULT = 3.0
+NECK_GAP_TOL_MULT = 2.0  # the gap between two objects is darkened by their blur and shadows
+NECK_PAPER_MARGIN_PX = 6  # working px: the paper a part's gap is compared with lies this near
 # Faint outlines: an object as bright as the (shadowed) paper around it has too little contrast
 # for CANNY_LOW along much of its outline (or its light texture meets the paper), and the paper
 # floods it. Near the paper, Canny runs a second time on the step excess (the gradient less its
@@ -390,17 +397,27 @@ def _flooded(
 
 
 def _split_at_paper_necks(
-    obj: np.ndarray, band: np.ndarray, diff: np.ndarray, tol: float, min_piece_px: int
+    obj: np.ndarray,
+    band: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    min_piece_px: int,
+    paper: np.ndarray | None = None,
 ) -> np.ndarray:
     """The object mask with pieces joined only through a narrow neck of edge band that looks
-    like paper (``band`` pixels whose ``diff`` lies within ``tol``) cut apart.
+    like paper cut apart.
 
-    Within each connected part of ``obj``, the pixels outside that paper-coloured band, less
-    a pixel all round, form the pieces; a part holding two or more pieces of at least
-    ``min_piece_px`` is divided between them (every pixel goes to its nearest piece, and a
-    1-px line on each side of the border between two pieces is cleared) when the border is at
-    most ``NECK_MAX_WIDTH_FRACTION`` of the narrowest piece's width (its minimum-area
-    rectangle's short side); else the part stays. Each part is looked at in its bounding box.
+    Paper-coloured: ``band`` pixels whose ``diff``, less the median of the ``paper`` around
+    the part (the whole model's level where ``paper`` is None), lies within
+    ``NECK_GAP_TOL_MULT * tol``. Within each connected part of ``obj``, the pixels outside
+    that band, less a pixel all round, form the cores. A part holding two or more cores of at
+    least ``min_piece_px`` (pieces) is divided between
+    them (every pixel goes to its nearest piece, and a 1-px line on each side of the border
+    between two pieces is cleared) when the border is at most ``NECK_MAX_WIDTH_FRACTION`` of
+    the narrowest piece's width (its minimum-area rectangle's short side), or at most
+    ``NECK_DISTINCT_WIDTH_FRACTION`` of it where every piece has a colour of its own (two
+    objects, not one crossed by a light stripe); else the part stays. Each part is looked at
+    in its bounding box.
     """
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out = obj
@@ -413,7 +430,14 @@ def _split_at_paper_necks(
         cv2.drawContours(in_part, [c], -1, 1, -1, offset=(-x0, -y0))
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         part = (in_part > 0) & (obj[sl] > 0)
-        cut = part & (band[sl] > 0) & _within_all(diff[sl], tol)
+        d = diff[sl]
+        if paper is not None:
+            # the model may be off by more than its tolerance under uneven light (clutter
+            # 10006 at 12 MP: 0.08 beside a gap): the gap is judged against its own paper
+            level = _local_paper_level(paper, diff, x0, y0, bw, bh)
+            if level is not None:
+                d = d - level
+        cut = part & (band[sl] > 0) & _within_all(d, NECK_GAP_TOL_MULT * tol)
         # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
         core = cv2.erode((part & ~cut).astype(np.uint8), ring)
         n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
@@ -432,20 +456,45 @@ def _split_at_paper_necks(
         lo = cv2.erode(np.where(part, near, n_c + 1).astype(np.float32), ring)
         hi = cv2.dilate(np.where(part, near, 0).astype(np.float32), ring)
         border = part & ((lo != near) | (hi != near))
+        ids = np.unique(near[pieces])
         widths = [
             min(
                 cv2.minAreaRect(
                     np.stack(_nonzero_yx((near == k) & part)[::-1], axis=1).astype(np.float32)
                 )[1]
             )
-            for k in np.unique(near[pieces])
+            for k in ids
         ]
         # the border is two pixels wide: its length is half its area
-        if 0 < 0.5 * border.sum() <= NECK_MAX_WIDTH_FRACTION * min(widths):
+        neck = 0.5 * border.sum()
+        if neck <= 0:
+            continue
+        limit = NECK_MAX_WIDTH_FRACTION
+        if neck > limit * min(widths):
+            colours = np.stack([np.median(d[(near == k) & pieces], axis=0) for k in ids])
+            apart = np.max(np.abs(colours[:, None, :] - colours[None, :, :]), axis=2)
+            np.fill_diagonal(apart, np.inf)
+            if apart.min() > NECK_DISTINCT_COLOUR_TOL_MULT * tol:
+                limit = NECK_DISTINCT_WIDTH_FRACTION
+        if neck <= limit * min(widths):
             if out is obj:
                 out = obj.copy()
             out[sl][border] = 0
     return out
+
+
+def _local_paper_level(
+    paper: np.ndarray, diff: np.ndarray, x0: int, y0: int, bw: int, bh: int
+) -> np.ndarray | None:
+    """Median ``diff`` (per channel) of the ``paper`` pixels in the box (x0, y0, bw, bh)
+    grown by ``NECK_PAPER_MARGIN_PX``; None where fewer than 50 are paper."""
+    h, w = paper.shape
+    m = NECK_PAPER_MARGIN_PX
+    sl = np.s_[max(0, y0 - m) : min(h, y0 + bh + m), max(0, x0 - m) : min(w, x0 + bw + m)]
+    ys, xs = _nonzero_yx(paper[sl])
+    if len(ys) < 50:
+        return None
+    return np.asarray(np.median(diff[sl][ys, xs], axis=0), np.float32)
 
 
 @dataclass(frozen=True, slots=True)
@@ -1205,7 +1254,7 @@ def segment_objects(
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
-    obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px))
+    obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -1221,7 +1270,12 @@ def segment_objects(
     gray_full = image  # refinement samples the full-resolution colour image
     regions: list[tuple[float, FloatArray, bool, float]] = []
     border = 2
-    for c in cnts:
+    # the objects' coarse masks by label: a profile must not run into a neighbour
+    obj_labels = np.zeros((h, w), np.int32) if len(cnts) > 1 else None
+    if obj_labels is not None:
+        for k in range(len(cnts)):
+            cv2.drawContours(obj_labels, cnts, k, k + 1, -1)
+    for k, c in enumerate(cnts):
         if len(c) < 8:
             continue
         pts_small = c.reshape(-1, 2).astype(np.float64)
@@ -1244,13 +1298,14 @@ def segment_objects(
         x0, y0 = pts_small.min(axis=0)
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
-        refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f)
+        others = (obj_labels, k + 1) if obj_labels is not None else None
+        refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f, others=others)
         # the coarse outline carries the edge band (a working px all round), which lifts a
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         # once more, along the refined outline's own normals (see refine_outline)
-        refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False)
+        refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False, others=others)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         regions.append((area_mm2, refined, touches, sharp))
@@ -1364,7 +1419,12 @@ def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
 
 
 def refine_outline(
-    image: np.ndarray, pts_px: FloatArray, *, scale: float, from_coarse: bool = True
+    image: np.ndarray,
+    pts_px: FloatArray,
+    *,
+    scale: float,
+    from_coarse: bool = True,
+    others: tuple[np.ndarray, int] | None = None,
 ) -> tuple[FloatArray, float]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
@@ -1380,6 +1440,12 @@ def refine_outline(
     wide object). In the first pass a short run of such profiles, whose own contrast is under
     ``_LOW_CONTRAST_FRACTION`` of the outline's median, crossed no edge of the object and is
     filled from its neighbours; the second pass runs along normals that follow the edge.
+
+    ``others``: (labels, own) — the objects' coarse masks as labels on the working copy, and
+    this outline's label. A profile stops where it enters another object (its samples beyond
+    repeat the last one before): a neighbour a few px away would otherwise give the profile
+    its far level and its edge (clutter 40006: a rect's side pulled onto a circle beside it,
+    +17 % wide).
     """
     pts = _smooth_closed(np.asarray(pts_px, float), 1.0)
     n = len(pts)
@@ -1393,6 +1459,8 @@ def refine_outline(
     my = (pts[:, 1, None] + s[None, :] * normal[:, 1, None]).astype(np.float32)
     samp = cv2.remap(image, mx, my, _PROFILE_INTERP, borderMode=cv2.BORDER_REPLICATE)
     lin = samp.reshape(n, len(s), -1).astype(np.float64)
+    if others is not None:
+        _stop_at_others(lin, mx, my, s, scale, *others)
     q = max(2, round(1.0 * scale / ds))
     outside = _median_rows(lin[:, -q:, :])  # (n, 3)
     inside = _median_rows(lin[:, :q, :])
@@ -1465,6 +1533,33 @@ def refine_outline(
     refined = refined + gain2[:, None] * (strong - refined)
     sharp = float(np.nanmedian(width)) if np.isfinite(width).any() else float(scale)
     return refined, sharp
+
+
+def _stop_at_others(
+    lin: np.ndarray,
+    mx: np.ndarray,
+    my: np.ndarray,
+    s: np.ndarray,
+    scale: float,
+    labels: np.ndarray,
+    own: int,
+) -> None:
+    """In place: each profile (row of ``lin``), from its first outward sample on another
+    object's label (``labels``, working copy, ``scale`` times smaller) on, repeats the sample
+    before it."""
+    h, w = labels.shape
+    out = s > 0
+    sx = np.clip(np.round((mx[:, out] + 0.5) / scale - 0.5).astype(np.intp), 0, w - 1)
+    sy = np.clip(np.round((my[:, out] + 0.5) / scale - 0.5).astype(np.intp), 0, h - 1)
+    lab = labels[sy, sx]
+    blocked = (lab != 0) & (lab != own)
+    rows = np.flatnonzero(blocked.any(axis=1))
+    if len(rows) == 0:
+        return
+    first = int(np.argmax(out))  # index of the first outward sample in s
+    for r in rows:
+        j = first + int(np.argmax(blocked[r]))
+        lin[r, j:, :] = lin[r, j - 1, :]
 
 
 def _edge_offsets(
