@@ -85,6 +85,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (1011, "shadows"),  # a light-grey circle as bright as the shadowed paper: no edges
         (1015, "light_grey"),  # light texture patches reach the outline: the paper flooded it
         (1007, "thick"),  # a light-grey circle's outline open where its crescent shadow ends
+        (40006, "clutter"),  # a light rect 2 px from a circle: its profiles ran onto it, +17 %
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:
@@ -117,6 +118,50 @@ def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole
     assert lab[60, 50] != lab[60, 120]  # the rect and the pen apart
     assert lab[60, 170] == lab[60, 230]  # the crossed rect whole
     assert (out[:, 150:] == obj[:, 150:]).all()
+
+
+def test_two_objects_of_their_own_colours_joined_over_most_of_the_narrower_ones_width_are_cut_apart() -> (
+    None
+):
+    """A light-grey blob and a green rect 12 px wide, joined by a paper-coloured strip 7 px
+    long (its border 8 px, 0.73 of the rect's width: more than a neck of one colour may be):
+    two objects. The same shapes in one colour (one object crossed by a light stripe) stay
+    one."""
+    obj = np.zeros((80, 140), np.uint8)
+    cut = np.zeros(obj.shape, bool)
+    obj[20:60, 20:60] = 1  # the blob
+    obj[34:46, 68:120] = 1  # the rect
+    obj[37:44, 60:68] = 1  # the strip between them
+    cut[37:44, 58:70] = True
+    for rect_colour, pieces in ((-1.6, 2), (-0.2, 1)):
+        diff = np.full((*obj.shape, 3), -0.2, np.float32)
+        diff[34:46, 68:120] = rect_colour
+        diff[cut] = 0.0
+        out = seg._split_at_paper_necks(obj, cut.astype(np.uint8), diff, 0.065, 60)
+        n, lab = cv2.connectedComponents(out, connectivity=8)
+        assert n - 1 == pieces, rect_colour
+        assert (lab[40, 40] != lab[40, 100]) == (pieces == 2)
+
+
+@pytest.mark.parametrize("seed", [10005, 10006])
+def test_nearly_touching_objects_in_a_12_mp_photo_are_measured_apart(seed: int) -> None:
+    """Clutter 10005 and 10006 at 4000 x 3000: a light-grey polygon 3-4 working px from a
+    circle (and a green rect), the paper between them a little darker than the paper model
+    there, as uneven light leaves it. The gap closed, and each pair was one object (a circle
+    +20 % long; a polygon and a rect reported as one)."""
+    image, truth, scene = rendered(seed, "clutter", (4000, 3000))
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=np.ascontiguousarray(image), exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+    )
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
+        assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.015), t.name
+        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
 
 
 def test_a_blob_of_edge_band_no_bigger_than_a_speck_is_not_reported() -> None:
