@@ -431,13 +431,10 @@ def _split_at_paper_necks(
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         part = (in_part > 0) & (obj[sl] > 0)
         d = diff[sl]
-        if paper is not None:
-            # the model may be off by more than its tolerance under uneven light (clutter
-            # 10006 at 12 MP: 0.08 beside a gap): the gap is judged against its own paper
-            level = _local_paper_level(paper, diff, x0, y0, bw, bh)
-            if level is not None:
-                d = d - level
-        cut = part & (band[sl] > 0) & _within_all(d, NECK_GAP_TOL_MULT * tol)
+        # the model may be off by more than its tolerance under uneven light (clutter 10006
+        # at 12 MP: 0.08 beside a gap): the gap is judged against the paper around it
+        level = None if paper is None else _local_paper_level(paper, diff, x0, y0, bw, bh)
+        cut = part & (band[sl] > 0) & _within_all(d, NECK_GAP_TOL_MULT * tol, centre=level)
         # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
         core = cv2.erode((part & ~cut).astype(np.uint8), ring)
         n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
@@ -472,6 +469,7 @@ def _split_at_paper_necks(
         limit = NECK_MAX_WIDTH_FRACTION
         if neck > limit * min(widths):
             colours = np.stack([np.median(d[(near == k) & pieces], axis=0) for k in ids])
+            # (the local paper level, common to all, drops out of their differences)
             apart = np.max(np.abs(colours[:, None, :] - colours[None, :, :]), axis=2)
             np.fill_diagonal(apart, np.inf)
             if apart.min() > NECK_DISTINCT_COLOUR_TOL_MULT * tol:
@@ -487,12 +485,13 @@ def _local_paper_level(
     paper: np.ndarray, diff: np.ndarray, x0: int, y0: int, bw: int, bh: int
 ) -> np.ndarray | None:
     """Median ``diff`` (per channel) of the ``paper`` pixels in the box (x0, y0, bw, bh)
-    grown by ``NECK_PAPER_MARGIN_PX``; None where fewer than 50 are paper."""
+    grown by ``NECK_PAPER_MARGIN_PX``, from every other pixel each way; None where fewer
+    than 25 of those are paper."""
     h, w = paper.shape
     m = NECK_PAPER_MARGIN_PX
-    sl = np.s_[max(0, y0 - m) : min(h, y0 + bh + m), max(0, x0 - m) : min(w, x0 + bw + m)]
+    sl = np.s_[max(0, y0 - m) : min(h, y0 + bh + m) : 2, max(0, x0 - m) : min(w, x0 + bw + m) : 2]
     ys, xs = _nonzero_yx(paper[sl])
-    if len(ys) < 50:
+    if len(ys) < 25:
         return None
     return np.asarray(np.median(diff[sl][ys, xs], axis=0), np.float32)
 
@@ -951,13 +950,15 @@ def _close_pairs(pts: FloatArray, radius: float) -> np.ndarray:
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
-def _within_all(a: np.ndarray, limit: float) -> np.ndarray:
+def _within_all(a: np.ndarray, limit: float, *, centre: np.ndarray | None = None) -> np.ndarray:
     """Mask of the pixels where every channel of ``a`` lies strictly within ``(-limit,
-    limit)``: one pass of cv2.inRange, no per-channel temporaries."""
+    limit)`` (of ``centre``, per channel, where given): one pass of cv2.inRange, no
+    per-channel temporaries."""
     hi = float(np.nextafter(np.float32(limit), np.float32(0.0)))
     c = 1 if a.ndim == 2 else a.shape[2]
+    mid = np.zeros(c) if centre is None else np.asarray(centre, float).reshape(c)
     return np.asarray(
-        cv2.inRange(np.ascontiguousarray(a, dtype=np.float32), (-hi,) * c, (hi,) * c) > 0
+        cv2.inRange(np.ascontiguousarray(a, dtype=np.float32), tuple(mid - hi), tuple(mid + hi)) > 0
     )
 
 
