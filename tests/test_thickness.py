@@ -7,6 +7,8 @@ Each photo carries the EXIF focal length a phone writes (``phone_exif``).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -21,9 +23,10 @@ from photoruler.thickness import (
     _inside,
     _median,
     _rays,
+    _to_image,
     estimate_thickness,
 )
-from photoruler.types import LoadedImage
+from photoruler.types import CameraModel, LoadedImage
 
 SEEDS = (1002, 1008, 1009, 1011)
 
@@ -224,3 +227,56 @@ def test_channel_max_median_and_rays_match_numpy_to_the_bit() -> None:
     for n in range(1, 12):
         v = rng.normal(0, 1, n)
         assert _median(v) == float(np.median(v))
+
+
+def _best_wall_every_candidate(order, val, d_mm, dist, big_h, tol_mm, span_mm):  # type: ignore[no-untyped-def]
+    """``_best_wall``'s choice as it was first written: every candidate's strength summed."""
+    found = val > 0.25
+    d = np.where(found, d_mm, np.nan)
+    heights = big_h * d / (dist[:, None] + d)
+    cand = heights[found]
+    cand = cand[cand >= 3.0]
+    if len(cand) == 0:
+        return None
+    pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])
+    tol = np.maximum(0.1 * pred, tol_mm)
+    hit = np.abs(d[None, :, :] - pred[:, :, None]) <= tol[:, :, None]
+    ray_hit = hit.any(axis=2)
+    span = np.maximum(span_mm, 1e-6)
+    chance = np.minimum(1.0, found.sum(axis=1)[None, :] * 2.0 * tol / span[None, :]).mean(axis=1)
+    support = (ray_hit.mean(axis=1) - chance) / np.maximum(1.0 - chance, 1e-6)
+    m, n, nk = hit.shape
+    agreeing = np.where(hit.reshape(m, n * nk), val.reshape(1, n * nk), 0.0)
+    strength = agreeing.sum(axis=1) / (val.size * val.max())
+    b = int(np.argmax(support + 1e-3 * strength))
+    rays = np.nonzero(ray_hit[b])[0]
+    k = np.argmax(hit[b][rays], axis=1)
+    return _median(heights[rays, k]), float(support[b]), rays, order[rays, k]
+
+
+def test_best_wall_sums_strength_where_it_can_decide_with_every_candidates_answer() -> None:
+    # few distinct widths and scores: many candidates tie on support, strength decides
+    rng = np.random.default_rng(6)
+    for _ in range(300):
+        n, nk = int(rng.integers(6, 60)), int(rng.integers(1, 4))
+        dist = rng.uniform(100.0, 400.0, n)
+        d = rng.choice(rng.uniform(0.5, 25.0, int(rng.integers(1, 6))), (n, nk))
+        val = rng.choice([0.1, 0.3, 0.5, 0.5, 1.0], (n, nk))
+        order = rng.integers(0, 200, (n, nk))
+        args = (order, val, d, dist, 500.0, float(rng.uniform(0.1, 1.0)), rng.uniform(5, 40, n))
+        got, want = _best_wall(*args), _best_wall_every_candidate(*args)
+        if want is None:
+            assert got is None
+            continue
+        assert got is not None
+        assert (got.height_mm, got.support) == want[:2]
+        assert np.array_equal(got.rays, want[2]) and np.array_equal(got.steps, want[3])
+
+
+def test_to_image_is_the_planes_to_the_bit() -> None:
+    photo, _truth, scene = _photo(SEEDS[0])
+    plane = _measure(photo, scene).plane
+    lens = CameraModel(3000.0, (2000.0, 1500.0), "profile", distortion=(0.05, -0.02, 0, 0, 0))
+    pts = np.random.default_rng(7).normal(0, 200, (9, 31, 2))
+    for p in (plane, replace(plane, camera=lens)):
+        assert np.array_equal(_to_image(p, pts), p.to_image(pts.reshape(-1, 2)).reshape(pts.shape))

@@ -106,6 +106,23 @@ def _rays(start: FloatArray, direction: FloatArray, t: FloatArray) -> FloatArray
     return out
 
 
+def _to_image(plane: Plane, pts_mm: FloatArray) -> FloatArray:
+    """``plane.to_image`` of ``(..., 2)`` points, to the bit, in their shape.
+
+    The homography's offset and division axis by axis (see _rays): over a last axis of 3
+    and 2 they took two thirds of the mapping's time.
+    """
+    h = plane.plane_to_image
+    hom = pts_mm.reshape(-1, 2) @ h[:, :2].T
+    w = hom[:, 2] + h[2, 2]
+    out: FloatArray = np.empty((len(hom), 2))
+    for c in range(2):
+        np.divide(hom[:, c] + h[c, 2], w, out=out[:, c])
+    if plane.camera is not None and plane.camera.distortion:
+        out = plane.camera.distort(out)
+    return out.reshape(pts_mm.shape)
+
+
 def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.ndarray:
     """Whether each point lies inside ``outline_px`` by more than ``margin_px``.
 
@@ -118,22 +135,20 @@ def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.
     mask = np.zeros((hi[1] - lo[1] + 1, hi[0] - lo[0] + 1), np.uint8)
     poly = np.round((outline_px - lo) * 16).astype(np.int32)
     cv2.fillPoly(mask, [poly], 1, cv2.LINE_8, shift=4)
-    ix = np.round(pts_px[..., 0] - lo[0]).astype(int)  # per axis: see _rays
-    iy = np.round(pts_px[..., 1] - lo[1]).astype(int)
-    ok = (ix >= 0) & (ix < mask.shape[1]) & (iy >= 0) & (iy < mask.shape[0])
-    out = np.zeros(pts_px.shape[:-1], bool)
-    if not ok.any():
-        return out
+    # a point off the mask is moved onto its edge, which the 2 px margin keeps 0 (eroded
+    # too): outside either way, without masking every array by the points that are on it
+    x = np.round(pts_px[..., 0] - lo[0]).astype(int)  # per axis: see _rays
+    y = np.round(pts_px[..., 1] - lo[1]).astype(int)
+    np.clip(x, 0, mask.shape[1] - 1, out=x)
+    np.clip(y, 0, mask.shape[0] - 1, out=y)
     r = max(1, round(margin_px))
-    x, y = ix[ok], iy[ok]
     # the window eroded: the points' box and the erosion's reach
     x0, y0 = max(int(x.min()) - r, 0), max(int(y.min()) - r, 0)
     x1, y1 = min(int(x.max()) + r + 1, mask.shape[1]), min(int(y.max()) + r + 1, mask.shape[0])
     win = cv2.erode(
         mask[y0:y1, x0:x1], cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
     )
-    out[ok] = win[y - y0, x - x0] > 0
-    return out
+    return np.asarray(win[y - y0, x - x0] > 0)
 
 
 def _within(
@@ -178,25 +193,24 @@ def _gradients(prof: np.ndarray) -> np.ndarray:
 
 
 def _step_scores(
-    prof: np.ndarray, grad: np.ndarray, first: np.ndarray, last: np.ndarray, edge_at: slice
+    prof: np.ndarray, mag: np.ndarray, first: np.ndarray, last: np.ndarray, edge_at: slice
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Score ``(n, T)`` of a wall/top step at each sample of each profile (0: none there).
 
-    A step is a local maximum of a channel's gradient, past the outline's own edge (the
-    strongest gradient within ``edge_at``) and parted from it by a dip below ``_VALLEY`` of
-    the step, short of where the profile leaves the object (``last``). Its score is the
-    gradient against the channel's range inside the object (from ``first`` to the end), so a
-    dark wall below a black top counts as much as a grey one below a white top; the best
-    channel's score is kept. Returns (score, its channel ``(n, T)``, the edge's sample ``(n,)``).
+    A step is a local maximum of a channel's gradient (``mag`` ``(C, n, T)``, its magnitude),
+    past the outline's own edge (the strongest gradient within ``edge_at``) and parted from
+    it by a dip below ``_VALLEY`` of the step, short of where the profile leaves the object
+    (``last``). Its score is the gradient against the channel's range inside the object
+    (from ``first`` to the end), so a dark wall below a black top counts as much as a grey
+    one below a white top; the best channel's score is kept. Returns (score, its channel ``(n, T)``, the edge's sample ``(n,)``).
     """
     n, nt, _ = prof.shape
-    mag = np.abs(grad)
     cols = np.arange(nt)
     edge = edge_at.start + np.argmax(mag[:, :, edge_at].max(axis=0), axis=1)
     past_edge = cols[None, :] > edge[:, None]
     # the lowest gradient from the outline's edge up to each sample
     low = np.where(past_edge, mag, mag.dtype.type(np.inf))
-    np.minimum.accumulate(low, axis=2, out=low)
+    np.fmin.accumulate(low, axis=2, out=low)  # as np.minimum's (no NaN here), but faster
     mid = mag[..., 1:-1]
     peak = np.zeros(mag.shape, dtype=bool)
     peak[..., 1:-1] = (
@@ -282,26 +296,32 @@ def _best_wall(
     pred = cand[:, None] * dist[None, :] / (big_h - cand[:, None])  # (M, n) predicted widths
     tol = np.maximum(_AGREE * pred, tol_mm)
     m, n, nk = len(cand), *d.shape
-    # (M, n, K), step by step: broadcasting along so short a last axis is several times slower
-    hit = np.empty((m, n, nk), dtype=bool)
+    # (K, M, n), step by step: broadcasting along so short a last axis is several times slower
+    hit = np.empty((nk, m, n), dtype=bool)
     off = np.empty((m, n))
     for k in range(nk):
         np.subtract(d[None, :, k], pred, out=off)
-        np.less_equal(np.abs(off, out=off), tol, out=hit[:, :, k])
-    ray_hit = hit[:, :, 0].copy()  # hit.any(axis=2)
+        np.less_equal(np.abs(off, out=off), tol, out=hit[k])
+    ray_hit = hit[0].copy()  # hit.any(axis=0)
     for k in range(1, nk):
-        ray_hit |= hit[:, :, k]
+        ray_hit |= hit[k]
     share = ray_hit.mean(axis=1)
     # a ray's steps strewn evenly over its search would meet a window of 2 tol this often
     span = np.maximum(span_mm, 1e-6)
-    chance = np.minimum(1.0, found.sum(axis=1)[None, :] * 2.0 * tol / span[None, :]).mean(axis=1)
+    chance = np.multiply(found.sum(axis=1)[None, :] * 2.0, tol, out=off)
+    np.divide(chance, span[None, :], out=chance)
+    chance = np.minimum(1.0, chance, out=chance).mean(axis=1)
     support = (share - chance) / np.maximum(1.0 - chance, 1e-6)
-    # as the sum over (n, K) of each candidate's agreeing scores, on rows of n K (one axis)
-    agreeing = np.where(hit.reshape(m, n * nk), val.reshape(1, n * nk), 0.0)
+    # the steps' strength (at most 1) only breaks near-ties: it is summed for the candidates
+    # that it could lift to the top, as the sum over (n, K) of the agreeing scores, on rows
+    # of n K (one axis, as for every candidate)
+    near = np.nonzero(support >= support.max() - 2e-3)[0]
+    rows = hit[:, near].transpose(1, 2, 0).reshape(len(near), n * nk)
+    agreeing = np.where(rows, val.reshape(1, n * nk), 0.0)
     strength = agreeing.sum(axis=1) / (val.size * val.max())
-    b = int(np.argmax(support + 1e-3 * strength))  # ties: the stronger steps
+    b = int(near[np.argmax(support[near] + 1e-3 * strength)])  # ties: the stronger steps
     rays = np.nonzero(ray_hit[b])[0]
-    k = np.argmax(hit[b][rays], axis=1)  # the strongest agreeing step of each ray
+    k = np.argmax(hit[:, b, rays], axis=0)  # the strongest agreeing step of each ray
     return _Wall(
         height_mm=_median(heights[rays, k]),
         support=float(support[b]),
@@ -366,7 +386,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     pre = int(np.ceil(_OUTSIDE_PX * mm_per_px / step))  # samples outside the outline
     t = np.arange(-pre, int(reach / step)) * step
     pts_mm = _rays(q[idx], u[idx], t)
-    pts_px = plane.to_image(pts_mm.reshape(-1, 2)).reshape(len(idx), len(t), 2)
+    pts_px = _to_image(plane, pts_mm)
     prof = _sample(gray, pts_px)
     start = pre + max(2, round(4 * mm_per_px / step))  # past the outline's own edge
     # only while the ray is still inside the outline (short of its edge's blur): a ray
@@ -374,9 +394,10 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     limit = _MAX_WALL * dist[idx]
     prof_lim, first, last = _within(prof, obj.contour_px, pts_px, t <= limit[:, None], start)
     grad = _gradients(prof_lim)
-    score, chan, edge = _step_scores(prof_lim, grad, first, last, slice(0, 2 * pre + 1))
+    mag = np.abs(grad)
+    score, chan, edge = _step_scores(prof_lim, mag, first, last, slice(0, 2 * pre + 1))
     score[:, t < _MIN_WALL_PX * mm_per_px] = 0.0  # too narrow a band to tell or measure
-    order, val, d_mm = _strongest_steps(score, chan, np.abs(grad), edge, step)
+    order, val, d_mm = _strongest_steps(score, chan, mag, edge, step)
     wall = _best_wall(order, val, d_mm, dist[idx], big_h, _AGREE_PX * mm_per_px, t[last])
     if wall is None:
         return Thickness(obj.id, None, 0.0)
@@ -399,7 +420,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     if len(back) >= 6 and abs(near_c) > 0:
         inward = -normal[back]
         pts_b = _rays(q[back], inward, t)
-        px_b = plane.to_image(pts_b.reshape(-1, 2)).reshape(len(back), len(t), 2)
+        px_b = _to_image(plane, pts_b)
         prof_b = _sample(gray, px_b)
         prof_b, first_b, _ = _within(
             prof_b, obj.contour_px, px_b, np.ones((1, len(t)), bool), start
