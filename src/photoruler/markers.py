@@ -402,7 +402,7 @@ def edge_points(
     q_out = max(2, int(0.3 * reach_out / ds))
     outside = _row_medians(prof[:, :q_out])
     inside = _row_medians(prof[:, -q_in:])
-    contrast = float(np.median(inside - outside))
+    contrast = float(_row_medians((inside - outside)[None, :])[0])  # np.median's, 20x faster
     if abs(contrast) < 12.0:
         return np.zeros((0, 2))
     mid = 0.5 * (inside + outside)[:, None]
@@ -470,6 +470,13 @@ def _fit_line_inliers(points: FloatArray) -> _Inliers | None:
     return c, direction, rms, keep
 
 
+def _near_axis(inward: FloatArray) -> bool:
+    """Whether a side whose inward normal is ``inward`` lies within ``_LOCK_MAX_DEG`` of a
+    pixel axis: only such sides have a locking error (see ``_locking_basis``)."""
+    ax = int(abs(inward[1]) > abs(inward[0]))
+    return not abs(inward[1 - ax]) > np.sin(np.radians(_LOCK_MAX_DEG))
+
+
 def _locking_basis(foot: FloatArray, inward: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Basis of the locking error at edge points whose true position is ``foot``.
 
@@ -484,9 +491,9 @@ def _locking_basis(foot: FloatArray, inward: FloatArray) -> tuple[FloatArray, Fl
     """
     m = _LOCK_NODES
     basis, slope = np.zeros((len(foot), m)), np.zeros((len(foot), m))
-    ax = int(abs(inward[1]) > abs(inward[0]))
-    if abs(inward[1 - ax]) > np.sin(np.radians(_LOCK_MAX_DEG)):
+    if not _near_axis(inward):
         return basis, slope
+    ax = int(abs(inward[1]) > abs(inward[0]))
     phase = np.mod(foot[:, ax] + 0.5, 1.0)
     odd = np.where(phase < 0.5, 1.0, -1.0)
     per_phase = 2 * (m + 1)  # node spacings per unit of phase
@@ -512,9 +519,9 @@ def _locking_integral(foot: FloatArray, inward: FloatArray, values: FloatArray) 
     ``values``: the error over one period (``_odd_period``). Its derivative along
     ``inward`` is the shift of ``_locking_basis`` times the nodes.
     """
-    ax = int(abs(inward[1]) > abs(inward[0]))
-    if abs(inward[1 - ax]) > np.sin(np.radians(_LOCK_MAX_DEG)):
+    if not _near_axis(inward):
         return np.zeros(len(foot))
+    ax = int(abs(inward[1]) > abs(inward[0]))
     h = 1.0 / (len(values) - 1)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * h * (values[:-1] + values[1:]))])
     phase = np.mod(foot[:, ax] + 0.5, 1.0)
@@ -680,6 +687,8 @@ def _pooled_locking(
     no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``. ``fits``:
     each marker's sides' ``_fit_line_inliers``, when already made.
     """
+    if not any(_near_axis(inward) for _, normals in samples for inward in normals):
+        return None  # every basis is zero (the usual case): nothing to fit
     made: Sequence[Sequence[_Inliers | None]] = (
         fits if fits is not None else [[None] * len(p) for p, _ in samples]
     )
@@ -707,14 +716,6 @@ def _pooled_locking(
         for side in sides:
             side.solve(nodes)
     return nodes
-
-
-def _intersect(c1: FloatArray, d1: FloatArray, c2: FloatArray, d2: FloatArray) -> FloatArray | None:
-    a = np.array([d1, -d2]).T
-    if abs(np.linalg.det(a)) < 1e-6:
-        return None
-    ts = np.linalg.solve(a, c2 - c1)
-    return np.asarray(c1 + ts[0] * d1)
 
 
 def refine_corners_by_edges(
@@ -799,17 +800,17 @@ def _edges_fit(
 def _corners_of(
     lines: list[tuple[FloatArray, FloatArray, float]], start: FloatArray
 ) -> FloatArray | None:
-    """The corners where adjacent sides meet; None if one moved implausibly far from
-    ``start`` (the detector's corners)."""
-    new = []
-    for k in range(4):
-        c1, d1 = lines[(k - 1) % 4][:2]
-        c2, d2 = lines[k][:2]
-        p = _intersect(c1, d1, c2, d2)
-        if p is None:
-            return None
-        new.append(p)
-    corners = np.array(new)
+    """The corners where adjacent sides meet; None if two are parallel or one moved
+    implausibly far from ``start`` (the detector's corners)."""
+    c2, d2 = np.array([ln[0] for ln in lines]), np.array([ln[1] for ln in lines])
+    c1, d1 = np.roll(c2, 1, axis=0), np.roll(d2, 1, axis=0)  # corner k: sides k - 1 and k
+    # the four 2x2 systems stacked: LAPACK solves each as it would alone, in a quarter of
+    # the calls
+    a = np.stack([d1, -d2], axis=2)
+    if np.any(np.abs(np.linalg.det(a)) < 1e-6):
+        return None
+    ts = np.linalg.solve(a, (c2 - c1)[:, :, None])[:, 0]
+    corners = c1 + ts * d1
     if np.max(np.linalg.norm(corners - start, axis=1)) > _max_move_px(start):
         return None
     return corners

@@ -356,7 +356,7 @@ def _band_contrast(
     if not ok.any():
         return 0.0
     diff = (v * near).sum(axis=1)[ok] / n_near[ok] - (v * far).sum(axis=1)[ok] / n_far[ok]
-    return float(np.median(diff))
+    return _median(diff)
 
 
 def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -> Thickness:
@@ -427,7 +427,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
         )
         ch_b = np.full(len(back), int(np.bincount(ch).argmax()))
         aslant = np.einsum("ij,ij->i", normal[idx], -u[idx])[wall.rays]
-        d_b = np.full(len(back), float(np.median(d * aslant)))
+        d_b = np.full(len(back), _median(d * aslant))
         far_c = _band_contrast(prof_b, t, d_b, ch_b, first_b, w)
         if far_c * near_c > 0 and abs(far_c) > _ECHO * abs(near_c):
             return Thickness(obj.id, None, wall.support)
