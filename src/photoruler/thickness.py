@@ -74,7 +74,10 @@ class _Wall:
 
 
 def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
-    """Bilinear samples of ``image`` at ``(..., 2)`` points: shape ``(..., C)`` (C = 1 for gray)."""
+    """Bilinear samples of ``image`` at ``(..., 2)`` points: shape ``(C, ...)`` (C = 1 for gray).
+
+    Channel first: every later step works along the profiles, one channel at a time.
+    """
     shape = pts_px.shape[:-1]
     flat = pts_px.reshape(-1, 2)
     n = len(flat)
@@ -90,8 +93,8 @@ def _sample(image: np.ndarray, pts_px: FloatArray) -> np.ndarray:
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    v = np.asarray(v, dtype=np.float64).reshape(rows * cols, -1)
-    return v[:n].reshape(*shape, v.shape[1])
+    v = v.reshape(rows * cols, -1)[:n]
+    return np.ascontiguousarray(v.T, dtype=np.float64).reshape(v.shape[1], *shape)
 
 
 def _rays(start: FloatArray, direction: FloatArray, t: FloatArray) -> FloatArray:
@@ -156,10 +159,11 @@ def _within(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Profiles cut to where they run inside the outline (past its edge blur) and ``allowed``.
 
-    Returns (profiles whose samples past the cut repeat the last one inside, the first
-    sample inside, the last one), per profile; a profile never inside has first = len.
+    ``prof`` ``(C, n, T)``. Returns (profiles whose samples past the cut repeat the last one
+    inside, the first sample inside, the last one), per profile; a profile never inside has
+    first = len.
     """
-    n, nt = prof.shape[:2]
+    n, nt = prof.shape[1:]
     inside = _inside(outline_px, pts_px, _EDGE_MARGIN_PX)
     inside[:, :start] = False
     cols = np.arange(nt)
@@ -168,11 +172,8 @@ def _within(
     cut = _first_true((entered & ~inside) | ~allowed)  # the first sample left out
     left = cols[None, :] >= cut[:, None]
     last = np.maximum(cut - 1, 0)
-    fill = prof[np.arange(n), last][:, None, :]
-    out = np.empty_like(prof)
-    for c in range(prof.shape[2]):  # per channel: see _rays
-        np.copyto(out[:, :, c], np.where(left, fill[:, :, c], prof[:, :, c]))
-    return out, first, last
+    fill = prof[:, np.arange(n), last][:, :, None]
+    return np.where(left, fill, prof), first, last
 
 
 def _first_true(a: np.ndarray) -> np.ndarray:
@@ -181,13 +182,13 @@ def _first_true(a: np.ndarray) -> np.ndarray:
 
 
 def _gradients(prof: np.ndarray) -> np.ndarray:
-    """Smoothed signed gradient along each profile ``(n, T, C)``, per channel: ``(C, n, T)``.
+    """Smoothed signed gradient along each profile ``(C, n, T)``, per channel: ``(C, n, T)``.
 
     In float32: these arrays are the bulk of the work. The channels are blurred as one image
     of ``C n`` rows: the blur does not reach across rows (sigmaY=0.01 makes a 1-tap kernel).
     """
-    n, nt, c = prof.shape
-    rows = np.ascontiguousarray(np.moveaxis(prof, 2, 0).reshape(c * n, nt), dtype=np.float32)
+    c, n, nt = prof.shape
+    rows = prof.reshape(c * n, nt).astype(np.float32)
     sm = cv2.GaussianBlur(rows, (0, 0), sigmaX=1.5, sigmaY=0.01)
     return np.gradient(sm.reshape(c, n, nt), axis=2)
 
@@ -197,14 +198,15 @@ def _step_scores(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Score ``(n, T)`` of a wall/top step at each sample of each profile (0: none there).
 
-    A step is a local maximum of a channel's gradient (``mag`` ``(C, n, T)``, its magnitude),
-    past the outline's own edge (the strongest gradient within ``edge_at``) and parted from
-    it by a dip below ``_VALLEY`` of the step, short of where the profile leaves the object
-    (``last``). Its score is the gradient against the channel's range inside the object
-    (from ``first`` to the end), so a dark wall below a black top counts as much as a grey
-    one below a white top; the best channel's score is kept. Returns (score, its channel ``(n, T)``, the edge's sample ``(n,)``).
+    A step is a local maximum of a channel's gradient (``mag`` ``(C, n, T)``, its magnitude,
+    along the profiles ``prof`` ``(C, n, T)``), past the outline's own edge (the strongest
+    gradient within ``edge_at``) and parted from it by a dip below ``_VALLEY`` of the step,
+    short of where the profile leaves the object (``last``). Its score is the gradient
+    against the channel's range inside the object (from ``first`` to the end), so a dark wall
+    below a black top counts as much as a grey one below a white top; the best channel's
+    score is kept. Returns (score, its channel ``(n, T)``, the edge's sample ``(n,)``).
     """
-    n, nt, _ = prof.shape
+    _, n, nt = prof.shape
     cols = np.arange(nt)
     edge = edge_at.start + np.argmax(mag[:, :, edge_at].max(axis=0), axis=1)
     past_edge = cols[None, :] > edge[:, None]
@@ -219,9 +221,10 @@ def _step_scores(
     peak &= past_edge & (cols[None, :] < last[:, None] - 2)
     rows = np.arange(n)
     s0 = np.minimum(first, nt - 2)
-    inner = 0.5 * (prof[rows, s0] + prof[rows, s0 + 1])  # (n, C)
-    rng = np.abs(prof[:, -3:].mean(axis=1) - inner)
-    gain = (4.0 / (rng.T + _NOISE_LEVELS)).astype(mag.dtype)
+    inner = 0.5 * (prof[:, rows, s0] + prof[:, rows, s0 + 1])  # (C, n)
+    # the mean of the last three samples, summed in order
+    rng = np.abs((prof[:, :, -3] + prof[:, :, -2] + prof[:, :, -1]) / 3.0 - inner)
+    gain = (4.0 / (rng + _NOISE_LEVELS)).astype(mag.dtype)
     score = np.where(peak, mag * gain[:, :, None], mag.dtype.type(0.0))
     best, chan = _channel_max(score)
     return best, chan, edge
@@ -344,13 +347,13 @@ def _band_contrast(
 ) -> float:
     """Median over profiles of level in [d - w, d) minus level in [d, d + w), in channel ``ch``.
 
-    Only samples from ``start`` on count (past the outline's edge).
+    ``prof`` ``(C, m, T)``. Only samples from ``start`` on count (past the outline's edge).
     """
-    m, nt = prof.shape[:2]
+    m, nt = prof.shape[1:]
     wi = np.minimum(d, w)[:, None]
     near = (np.arange(nt)[None, :] >= start[:, None]) & (t < d[:, None]) & (t >= d[:, None] - wi)
     far = (t >= d[:, None]) & (t < d[:, None] + wi)
-    v = prof[np.arange(m)[:, None], np.arange(nt)[None, :], ch[:, None]]
+    v = prof[ch[:, None], np.arange(m)[:, None], np.arange(nt)[None, :]]
     n_near, n_far = near.sum(axis=1), far.sum(axis=1)
     ok = (n_near >= 2) & (n_far >= 2)
     if not ok.any():
@@ -414,7 +417,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     d = t[wall.steps]
     ch = chan[wall.rays, wall.steps]
     w = _ECHO_PX * mm_per_px
-    near_c = _band_contrast(prof_lim[wall.rays], t, d, ch, np.full(len(d), pre + 1), w)
+    near_c = _band_contrast(prof_lim[:, wall.rays], t, d, ch, np.full(len(d), pre + 1), w)
     back = np.nonzero(np.einsum("ij,ij->i", normal, u) > 0.7)[0]
     back = back[:: max(1, len(back) // 60)]
     if len(back) >= 6 and abs(near_c) > 0:
