@@ -32,6 +32,20 @@ CORRECTION_SIGMA = {"profile": 0.01, "exif-35mm": 0.03, "homography": 0.06, "ass
 _OUTLINE_POINTS = 96  # the outline is thinned to about this many points for the plane part
 
 
+def _map_each(hs: FloatArray, pts: FloatArray) -> FloatArray:
+    """``(N, 2)`` points mapped by each of ``(M, 3, 3)`` homographies: ``(M, N, 2)``.
+
+    Row by row, each sum as (h0 x + h2) + h1 y: the order in which
+    ``np.einsum("kij,nj->kni", hs, [x, y, 1])`` summed it (its bits, a quarter of its time).
+    """
+    px, py = pts[:, 0], pts[:, 1]
+    q = [(hs[:, i, 0, None] * px + hs[:, i, 2, None]) + hs[:, i, 1, None] * py for i in range(3)]
+    out: FloatArray = np.empty((len(hs), len(pts), 2))
+    for c in range(2):  # axis by axis: dividing by q[..., 2:3] broadcast over 2 is slower
+        np.divide(q[c], q[2], out=out[..., c])
+    return out
+
+
 def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float]:
     """1-sigma of (length, width, area) from the homography's covariance alone (mm, mm²)."""
     cov = plane.covariance
@@ -49,9 +63,7 @@ def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float
     base = (plane.image_to_plane / plane.image_to_plane[2, 2]).ravel()[:8]
     hs = np.concatenate([base + steps, base - steps])
     hs = np.concatenate([hs, np.ones((len(hs), 1))], axis=1).reshape(-1, 3, 3)
-    ph = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
-    q = np.einsum("kij,nj->kni", hs, ph)
-    mm: FloatArray = q[..., :2] / q[..., 2:3]  # (2K, N, 2)
+    mm = _map_each(hs, pts)  # (2K, N, 2)
     # the rectangle keeps its orientation: its sides' extents along the long and short axes
     a = np.radians(o.angle_deg)
     u = np.array([np.cos(a), np.sin(a)])
@@ -60,7 +72,9 @@ def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float
     length = pa.max(axis=1) - pa.min(axis=1)
     width = pb.max(axis=1) - pb.min(axis=1)
     x, y = mm[..., 0], mm[..., 1]
-    area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - y * np.roll(x, -1, axis=1), axis=1))
+    x_next = np.concatenate([x[:, 1:], x[:, :1]], axis=1)  # np.roll(x, -1, axis=1), faster
+    y_next = np.concatenate([y[:, 1:], y[:, :1]], axis=1)
+    area = 0.5 * np.abs(np.sum(x * y_next - y * x_next, axis=1))
     k = len(steps)
     return tuple(  # type: ignore[return-value]
         float(np.sqrt(np.sum(((f[:k] - f[k:]) / 2.0) ** 2))) for f in (length, width, area)
