@@ -98,6 +98,54 @@ def test_every_object_is_measured_whole(seed: int, category: str) -> None:
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.015), t.name
 
 
+def test_a_striped_light_object_whose_light_stripes_read_as_paper_is_measured_whole() -> None:
+    """light_grey 30004: a striped circle 81 mm across whose light stripes are as bright as
+    the shadowed paper beside it fell apart into ten strips (false positives) and a sliver
+    read 97 % narrow."""
+    truth, m = _measured(30004, "light_grey")
+    circle = next(t for t in truth.objects if t.texture == "stripes")
+    pairs = match([circle], m.objects)
+    ((_, o, _),) = pairs
+    assert o is not None
+    assert o.length_mm == pytest.approx(circle.visible.length_mm, rel=0.01)
+    assert o.width_mm == pytest.approx(circle.visible.width_mm, rel=0.01)
+    # every reported object is one of the scene's (one light rect, 23 x 11 mm, stays missed)
+    others = [t for t in truth.objects if t is not circle]
+    for x in m.objects:
+        if x is o:
+            continue
+        assert any(
+            np.hypot(x.center_px[0] - t.center_px[0], x.center_px[1] - t.center_px[1])
+            < 0.3 * t.visible.width_mm * t.px_per_mm
+            for t in others
+        )
+
+
+def test_parallel_strips_are_joined_only_where_the_gaps_between_them_are_not_paper() -> None:
+    """Five strips 10 px wide, 4 px apart: gaps a tolerance darker than the paper (a light
+    object's light stripes) make one object; paper-coloured gaps (pens side by side) keep
+    five."""
+    obj = np.zeros((200, 200), np.uint8)
+    for k in range(5):
+        obj[40 + 14 * k : 50 + 14 * k, 30:170] = 1
+    paper = obj == 0
+    paper[30:120, 25:175] = False  # the object's box, gaps included, is not the paper's
+    diff = np.where(obj[..., None] > 0, -0.3, 0.0).astype(np.float32).repeat(3, axis=2)
+    gaps = np.zeros(obj.shape, bool)
+    for k in range(4):
+        gaps[50 + 14 * k : 54 + 14 * k, 30:170] = True
+    striped = diff.copy()
+    striped[gaps] = -0.065
+    joined = seg._join_stripes(obj, striped, paper, 0.065, 100)
+    n, _ = cv2.connectedComponents(joined, connectivity=8)
+    assert n - 1 == 1
+    assert joined[40:106, 30:170].all()  # the gaps closed
+    assert joined[36:40, 30:170].any()  # and widened across the strips (a light stripe each side)
+    assert not joined[:, :25].any() and not joined[:, 175:].any()  # not along them
+    apart = seg._join_stripes(obj, diff, paper, 0.065, 100)
+    assert (apart == obj).all()
+
+
 def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole() -> None:
     """Left: a rect and a pen's end, joined by a strip 3 px wide of their edge bands'
     paper-coloured halves: two objects. Right: one rect crossed by a paper-coloured band from

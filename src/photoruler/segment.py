@@ -125,6 +125,17 @@ NECK_DISTINCT_WIDTH_FRACTION = 0.8
 NECK_DISTINCT_COLOUR_TOL_MULT = 3.0
 NECK_GAP_TOL_MULT = 2.0  # the gap between two objects is darkened by their blur and shadows
 NECK_PAPER_MARGIN_PX = 6  # working px: the paper a part's gap is compared with lies this near
+# A light object whose texture is stripes (light_grey 30004: a striped circle), where the light
+# stripes are as bright as the (shadowed) paper, falls apart into parallel strips of its dark
+# stripes. At least this many strips, each this elongated, parallel to within this angle, of
+# one colour, with gaps at most this many times a strip's width, and gaps darker or lighter
+# than the paper around them by at least this fraction of the tolerance, are one object: the
+# gaps across the strips are closed.
+STRIPE_MIN_PIECES = 3
+STRIPE_MIN_ELONGATION = 3.0
+STRIPE_MAX_ANGLE_DEG = 8.0
+STRIPE_MAX_GAP_WIDTHS = 3.0
+STRIPE_MIN_GAP_OFFSET = 0.5
 # Faint outlines: an object as bright as the (shadowed) paper around it has too little contrast
 # for CANNY_LOW along much of its outline (or its light texture meets the paper), and the paper
 # floods it. Near the paper, Canny runs a second time on the step excess (the gradient less its
@@ -479,6 +490,113 @@ def _split_at_paper_necks(
                 out = obj.copy()
             out[sl][border] = 0
     return out
+
+
+def _join_stripes(
+    obj: np.ndarray, diff: np.ndarray, paper: np.ndarray, tol: float, min_piece_px: int
+) -> np.ndarray:
+    """The object mask with groups of parallel strips (one light object's dark stripes, its
+    light ones read as paper) joined into one: the gaps are closed across the strips.
+
+    A group: at least ``STRIPE_MIN_PIECES`` pieces of ``obj`` of ``min_piece_px`` or more,
+    each a strip (its minimum-area rectangle ``STRIPE_MIN_ELONGATION`` times longer than
+    wide), chained by neighbours that run parallel (within ``STRIPE_MAX_ANGLE_DEG``), overlap
+    along their length, lie at most ``STRIPE_MAX_GAP_WIDTHS`` strip widths apart and have
+    one colour (their median ``diff`` within ``tol``); and whose gaps, once closed, are not
+    paper-coloured (their median ``diff`` off the paper's around by at least
+    ``STRIPE_MIN_GAP_OFFSET`` of ``tol``). Two objects side by side have the paper between them.
+    The group is closed across its strips, and widened across them by its widest gap each
+    side (the light stripe past the last dark one).
+    """
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(obj, connectivity=8)
+    strips = []  # (label, centre, unit direction, length, width, colour)
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_piece_px:
+            continue
+        x0, y0, bw, bh = stats[k, :4]
+        ys, xs = _nonzero_yx(lab[y0 : y0 + bh, x0 : x0 + bw] == k)
+        pts = np.stack([xs + x0, ys + y0], axis=1).astype(np.float32)
+        (cx, cy), (a, b), ang = cv2.minAreaRect(pts)
+        length, width = max(a, b), max(min(a, b), 1.0)
+        if length < STRIPE_MIN_ELONGATION * width:
+            continue
+        t = np.radians(ang if a >= b else ang + 90.0)
+        colour = np.median(diff[ys + y0, xs + x0], axis=0)
+        strips.append(
+            (k, np.array([cx, cy]), np.array([np.cos(t), np.sin(t)]), length, width, colour)
+        )
+    if len(strips) < STRIPE_MIN_PIECES:
+        return obj
+    m = len(strips)
+    link = np.zeros((m, m), bool)
+    cos_max = np.cos(np.radians(STRIPE_MAX_ANGLE_DEG))
+    for i in range(m):
+        _, ci, ui, li, wi, coli = strips[i]
+        for j in range(i + 1, m):
+            _, cj, uj, lj, wj, colj = strips[j]
+            if abs(float(ui @ uj)) < cos_max or np.max(np.abs(coli - colj)) > tol:
+                continue
+            off = cj - ci
+            across = abs(float(off @ np.array([-ui[1], ui[0]])))
+            along = abs(float(off @ ui))
+            gap = across - 0.5 * (wi + wj)
+            if gap > STRIPE_MAX_GAP_WIDTHS * max(wi, wj) or along > 0.5 * (li + lj):
+                continue
+            link[i, j] = link[j, i] = True
+    n_g, group = _graph_groups(link)
+    out = obj
+    for g in range(n_g):
+        members = np.nonzero(group == g)[0]
+        if len(members) < STRIPE_MIN_PIECES:
+            continue
+        u = strips[members[0]][2]
+        normal = np.array([-u[1], u[0]])
+        order = sorted(members, key=lambda i: float(strips[i][1] @ normal))
+        offs = np.array([float(strips[i][1] @ normal) for i in order])
+        half_w = 0.5 * np.array([strips[i][4] for i in order])
+        gap_px = float(np.max(np.diff(offs) - half_w[1:] - half_w[:-1])) + 2.0
+        if gap_px < 3.0:
+            continue
+        size = int(np.ceil(gap_px)) | 1
+        kernel = np.zeros((size, size), np.uint8)
+        half = 0.5 * (size - 1)
+        cv2.line(
+            kernel,
+            (round(half - half * normal[0]), round(half - half * normal[1])),
+            (round(half + half * normal[0]), round(half + half * normal[1])),
+            1,
+        )
+        mine = np.isin(lab, [strips[i][0] for i in members]).astype(np.uint8)
+        x0, y0, bw, bh = cv2.boundingRect(mine)
+        pad = size
+        ya, yb = max(0, y0 - pad), min(obj.shape[0], y0 + bh + pad)
+        xa, xb = max(0, x0 - pad), min(obj.shape[1], x0 + bw + pad)
+        sl = np.s_[ya:yb, xa:xb]
+        closed = cv2.morphologyEx(mine[sl], cv2.MORPH_CLOSE, kernel)
+        # and a gap wider each side: past the last dark stripe lies a light one (up to
+        # the object's edge, which the refinement finds)
+        closed = cv2.dilate(closed, kernel)
+        gaps = (closed > 0) & (obj[sl] == 0)
+        if not gaps.any():
+            continue
+        level = _local_paper_level(paper, diff, xa, ya, xb - xa, yb - ya)
+        if level is None:
+            continue
+        offset = np.max(np.abs(np.median(diff[sl][gaps], axis=0) - level))
+        if offset < STRIPE_MIN_GAP_OFFSET * tol:
+            continue
+        if out is obj:
+            out = obj.copy()
+        out[sl][gaps] = 1
+    return out
+
+
+def _graph_groups(link: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of the graph whose adjacency matrix is ``link``."""
+    from scipy.sparse.csgraph import connected_components
+
+    n_g, group = connected_components(link, directed=False)
+    return int(n_g), np.asarray(group)
 
 
 def _local_paper_level(
@@ -1256,6 +1374,7 @@ def segment_objects(
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
+    obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
