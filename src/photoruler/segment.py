@@ -508,23 +508,28 @@ def _join_stripes(
     The group is closed across its strips, and widened across them by its widest gap each
     side (the light stripe past the last dark one).
     """
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(obj, connectivity=8)
-    strips = []  # (label, centre, unit direction, length, width, colour)
-    for k in range(1, n):
-        if stats[k, cv2.CC_STAT_AREA] < min_piece_px:
+    cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    # the pieces' shapes from their outlines (cheap), their colours only for the strips
+    shapes = []  # (piece, centre, unit direction, length, width)
+    for k, c in enumerate(cnts):
+        if len(c) < 4 or cv2.contourArea(c) < min_piece_px:
             continue
-        x0, y0, bw, bh = stats[k, :4]
-        ys, xs = _nonzero_yx(lab[y0 : y0 + bh, x0 : x0 + bw] == k)
-        pts = np.stack([xs + x0, ys + y0], axis=1).astype(np.float32)
-        (cx, cy), (a, b), ang = cv2.minAreaRect(pts)
+        (cx, cy), (a, b), ang = cv2.minAreaRect(c)
         length, width = max(a, b), max(min(a, b), 1.0)
         if length < STRIPE_MIN_ELONGATION * width:
             continue
         t = np.radians(ang if a >= b else ang + 90.0)
-        colour = np.median(diff[ys + y0, xs + x0], axis=0)
-        strips.append(
-            (k, np.array([cx, cy]), np.array([np.cos(t), np.sin(t)]), length, width, colour)
-        )
+        shapes.append((k, np.array([cx, cy]), np.array([np.cos(t), np.sin(t)]), length, width))
+    if len(shapes) < STRIPE_MIN_PIECES:
+        return obj
+    strips = []  # (piece, centre, unit direction, length, width, colour)
+    for k, *shape in shapes:
+        x0, y0, bw, bh = cv2.boundingRect(cnts[k])
+        inside = np.zeros((bh, bw), np.uint8)
+        cv2.drawContours(inside, cnts, k, 1, -1, offset=(-x0, -y0))
+        ys, xs = _nonzero_yx(inside)
+        colour = np.median(diff[ys[::3] + y0, xs[::3] + x0], axis=0)  # every third: ample
+        strips.append((k, *shape, colour))
     if len(strips) < STRIPE_MIN_PIECES:
         return obj
     m = len(strips)
@@ -566,7 +571,9 @@ def _join_stripes(
             (round(half + half * normal[0]), round(half + half * normal[1])),
             1,
         )
-        mine = np.isin(lab, [strips[i][0] for i in members]).astype(np.uint8)
+        mine = np.zeros(obj.shape, np.uint8)
+        for i in members.tolist():
+            cv2.drawContours(mine, cnts, strips[i][0], 1, -1)
         x0, y0, bw, bh = cv2.boundingRect(mine)
         pad = size
         ya, yb = max(0, y0 - pad), min(obj.shape[0], y0 + bh + pad)
