@@ -160,6 +160,10 @@ HULL_GROUP_PX = 9
 HULL_MIN_COVER = 0.6
 HULL_MAX_GAP = 0.15
 HULL_BRIDGE_OVERLAP_PX = 3  # hull samples (~px) of covered outline a bridge takes in either side
+# An outline its own hull nearly all round (the edges lie on this fraction of it: a convex
+# object) encloses its hull: judged as a whole, as its own texture may cut its inside into
+# regions too narrow to count alone (tilt_mid 40016: a light circle's noise blobs)
+HULL_WHOLE_MIN_COVER = 0.9
 # of the hull's inside (and of a region it cuts out) that must have been paper: objects found
 # already are left as they are
 FAINT_MIN_OLD_PAPER = 0.5
@@ -883,7 +887,7 @@ def _faint_in_box(
         in_grp = in_grp[oy : oy + yb - ya, ox : ox + xb - xa]
         mine = (in_grp & (on[sl] > 0)).astype(np.uint8)
         # the faint chains may close an outline themselves: the regions are looked at either way
-        _close_by_hull(cut, mine, on[sl], paper[sl], min_px, disc)
+        whole = _close_by_hull(cut, mine, on[sl], paper[sl], min_px, disc)
         n2, lab2, areas2, band2 = _regions(cut)
         border = _border_labels(lab2)
         means = _region_means(lab2, diff[sl], n2)
@@ -896,9 +900,22 @@ def _faint_in_box(
         sx, sy = seeds[:, 0] - xa, seeds[:, 1] - ya
         inside = (sx >= 0) & (sy >= 0) & (sx < xb - xa) & (sy < yb - ya)
         acc[lab2[sy[inside], sx[inside]]] = False
-        if not acc.any():
-            continue
         got = np.take(acc, lab2)
+        on_edge = whole is not None and (
+            whole[0].any() or whole[-1].any() or whole[:, 0].any() or whole[:, -1].any()
+        )
+        if whole is not None and not on_edge and not whole[sy[inside], sx[inside]].any():
+            # the hull as one region: mostly paper before, not paper-coloured, wide
+            d_in = diff[sl][whole]
+            depth = cv2.distanceTransform(whole.view(np.uint8), cv2.DIST_L2, 3)
+            if (
+                paper[sl][whole].mean() >= FAINT_MIN_OLD_PAPER
+                and np.max(np.abs(d_in.mean(axis=0))) >= tol
+                and float(depth.max()) > wide_half_px
+            ):
+                got |= whole
+        if not got.any():
+            continue
         grown = cv2.dilate(got.view(np.uint8), np.ones((7, 7), np.uint8)) > 0
         out[sl] |= got | (grown & (band2 > 0))
     return out
@@ -937,16 +954,20 @@ def _close_by_hull(
     paper: np.ndarray,
     min_px: int,
     disc: np.ndarray,
-) -> None:
+) -> np.ndarray | None:
     """Draw the convex hull of the chains ``mine`` into ``cut`` (in place) where the edges
     ``on`` cover at least ``HULL_MIN_COVER`` of the hull's outline, with no uncovered stretch
-    over ``HULL_MAX_GAP`` of it, and the hull (less ``disc``'s radius) was mostly paper."""
+    over ``HULL_MAX_GAP`` of it, and the hull (less ``disc``'s radius) was mostly paper.
+
+    Returns the hull's fill (a mask) where it was drawn and the edges cover at least
+    ``HULL_WHOLE_MIN_COVER`` of it (the outline is its hull), else None.
+    """
     pts = cv2.findNonZero(mine)
     if pts is None:
-        return
+        return None
     hull = cv2.convexHull(pts)
     if cv2.contourArea(hull) < min_px:
-        return
+        return None
     bh, bw = mine.shape
     hp = hull.reshape(-1, 2).astype(np.float64)
     seg = np.roll(hp, -1, axis=0) - hp
@@ -958,7 +979,7 @@ def _close_by_hull(
         if seg_len[j] > 0
     ]
     if not steps:
-        return
+        return None
     sp = np.rint(np.concatenate(steps)).astype(int)
     sp[:, 0] = np.clip(sp[:, 0], 0, bw - 1)
     sp[:, 1] = np.clip(sp[:, 1], 0, bh - 1)
@@ -966,12 +987,13 @@ def _close_by_hull(
     hit = any_near[sp[:, 1], sp[:, 0]] > 0
     gap = max((r[1] for r in _circular_runs(~hit)), default=0) * per / len(hit)
     if hit.mean() < HULL_MIN_COVER or gap > HULL_MAX_GAP * per:
-        return
+        return None
     fill = np.zeros_like(mine)
     cv2.fillPoly(fill, [hull], 1)
     inner = cv2.erode(fill, disc) > 0
     if not inner.any() or paper[inner].mean() < FAINT_MIN_OLD_PAPER:
-        return
+        return None
+    whole = fill > 0 if hit.mean() >= HULL_WHOLE_MIN_COVER else None
     # only the stretches of the hull over the gaps are drawn (with HULL_BRIDGE_OVERLAP_PX of
     # the covered outline either side, so that they meet the chains): where the chains are,
     # they are the outline
@@ -982,10 +1004,11 @@ def _close_by_hull(
         span |= np.roll(gaps, d) | np.roll(gaps, -d)
     if span.all():
         cv2.polylines(cut, [hull], True, 255, 1)
-        return
+        return whole
     for start, length in _circular_runs(span):
         piece = sp[_circular_span(start, length, m)].astype(np.int32)
         cv2.polylines(cut, [piece], False, 255, 1)
+    return whole
 
 
 def _paper_labels(labels: np.ndarray, areas: np.ndarray, seeds: np.ndarray) -> set[int]:
