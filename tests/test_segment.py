@@ -87,6 +87,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (1007, "thick"),  # a light-grey circle's outline open where its crescent shadow ends
         (40006, "clutter"),  # a light rect 2 px from a circle: its profiles ran onto it, +17 %
         (40016, "tilt_mid"),  # a light circle whose noise blobs cut its inside: missed whole
+        (30000, "tilt_steep"),  # a light blob of a circle's texture read as a neck: cut in two
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:

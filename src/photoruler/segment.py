@@ -48,6 +48,7 @@ Method (see the README's "How it works"):
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields
@@ -422,21 +423,21 @@ def _split_at_paper_necks(
     """The object mask with pieces joined only through a narrow neck of edge band that looks
     like paper cut apart.
 
-    Paper-coloured: ``band`` pixels whose ``diff``, less the median of the ``paper`` around
-    the part (the whole model's level where ``paper`` is None), lies within
-    ``NECK_GAP_TOL_MULT * tol``. Within each connected part of ``obj``, the pixels outside
-    that band, less a pixel all round, form the cores. A part holding two or more cores of at
-    least ``min_piece_px`` (pieces) is divided between
+    Paper-coloured: ``band`` pixels whose ``diff`` lies within ``tol``. Within each connected
+    part of ``obj``, the pixels outside that band, less a pixel all round, form the cores. A
+    part holding two or more cores of at least ``min_piece_px`` (pieces) is divided between
     them (every pixel goes to its nearest piece, and a 1-px line on each side of the border
     between two pieces is cleared) when the border is at most ``NECK_MAX_WIDTH_FRACTION`` of
     the narrowest piece's width (its minimum-area rectangle's short side), or at most
     ``NECK_DISTINCT_WIDTH_FRACTION`` of it where every piece has a colour of its own (two
-    objects, not one crossed by a light stripe); else the part stays. Each part is looked at
-    in its bounding box.
+    objects, not one crossed by a light stripe, whose colour is on both sides). Where that
+    leaves the part whole, and ``paper`` is given, the band is judged once more, against the
+    median of the ``paper`` around the part, within ``NECK_GAP_TOL_MULT * tol``; that cut is
+    made only between pieces of colours of their own. Each part is looked at in its bounding
+    box.
     """
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out = obj
-    ring = np.ones((3, 3), np.uint8)
     for c in cnts:
         x0, y0, bw, bh = cv2.boundingRect(c)
         if bw * bh < 2 * min_piece_px:
@@ -446,54 +447,90 @@ def _split_at_paper_necks(
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         part = (in_part > 0) & (obj[sl] > 0)
         d = diff[sl]
-        # the model may be off by more than its tolerance under uneven light (clutter 10006
-        # at 12 MP: 0.08 beside a gap): the gap is judged against the paper around it
-        level = None if paper is None else _local_paper_level(paper, diff, x0, y0, bw, bh)
-        cut = part & (band[sl] > 0) & _within_all(d, NECK_GAP_TOL_MULT * tol, centre=level)
-        # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
-        core = cv2.erode((part & ~cut).astype(np.uint8), ring)
-        n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
-        if n_c < 3:
-            continue
-        big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
-        big[0] = False
-        if big.sum() < 2:
-            continue
-        pieces = big[lab_c]
-        # every pixel of the part to its nearest big piece
-        _, near = cv2.distanceTransformWithLabels(
-            (~pieces).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_CCOMP
-        )
-        # a pixel next to one of another piece (outside the part counts as neither)
-        lo = cv2.erode(np.where(part, near, n_c + 1).astype(np.float32), ring)
-        hi = cv2.dilate(np.where(part, near, 0).astype(np.float32), ring)
-        border = part & ((lo != near) | (hi != near))
-        ids = np.unique(near[pieces])
-        widths = [
-            min(
-                cv2.minAreaRect(
-                    np.stack(_nonzero_yx((near == k) & part)[::-1], axis=1).astype(np.float32)
-                )[1]
-            )
-            for k in ids
-        ]
-        # the border is two pixels wide: its length is half its area
-        neck = 0.5 * border.sum()
-        if neck <= 0:
-            continue
-        limit = NECK_MAX_WIDTH_FRACTION
-        if neck > limit * min(widths):
-            colours = np.stack([np.median(d[(near == k) & pieces], axis=0) for k in ids])
-            # (the local paper level, common to all, drops out of their differences)
-            apart = np.max(np.abs(colours[:, None, :] - colours[None, :, :]), axis=2)
-            np.fill_diagonal(apart, np.inf)
-            if apart.min() > NECK_DISTINCT_COLOUR_TOL_MULT * tol:
-                limit = NECK_DISTINCT_WIDTH_FRACTION
-        if neck <= limit * min(widths):
+        on_band = part & (band[sl] > 0)
+        border, n_pieces = None, 2
+        if paper is not None:
+            # the model may be off by more than its tolerance under uneven light (clutter
+            # 10006 at 12 MP: 0.08 beside a gap), and a gap is darkened by the blur and
+            # shadows of the objects either side: judged against the paper around it, more
+            # loosely, but cut only between pieces of colours of their own (a light blob of
+            # one object's texture is as paper-coloured: tilt_steep 30000's circle, cut in two)
+            level = _local_paper_level(paper, diff, x0, y0, bw, bh)
+            if level is not None:
+                loose = on_band & _within_all(d, NECK_GAP_TOL_MULT * tol, centre=level)
+                border, n_pieces = _neck_border(part, loose, d, tol, min_piece_px, distinct=True)
+                if n_pieces < 2 and np.all(np.abs(level) <= (NECK_GAP_TOL_MULT - 1.0) * tol):
+                    # the strict band lies within the loose one, so its cores hold the
+                    # loose ones: more pieces only where a run of band pixels three thick
+                    # forms one (no different outline over 33 scenes, with or without this)
+                    continue
+        if border is None:
+            # paper-coloured against the whole model, as the regions were judged
+            strict = on_band & _within_all(d, tol)
+            border, _ = _neck_border(part, strict, d, tol, min_piece_px, distinct=False)
+        if border is not None:
             if out is obj:
                 out = obj.copy()
             out[sl][border] = 0
     return out
+
+
+def _neck_border(
+    part: np.ndarray,
+    cut: np.ndarray,
+    d: np.ndarray,
+    tol: float,
+    min_piece_px: int,
+    *,
+    distinct: bool,
+) -> tuple[np.ndarray | None, int]:
+    """(The border to clear between the pieces of one part of the object mask (``part``)
+    that the paper-coloured ``cut`` leaves, or None where it stays whole (see
+    ``_split_at_paper_necks``); the number of pieces). ``distinct``: only between pieces of
+    colours of their own (``d``: the diff over the part's box)."""
+    ring = _RING
+    # a pixel off: where the objects nearly touch, the blurred gap is not paper-coloured
+    core = cv2.erode((part & ~cut).astype(np.uint8), ring)
+    n_c, lab_c = cv2.connectedComponents(core, connectivity=8)
+    if n_c < 3:
+        return None, n_c - 1
+    big = np.bincount(lab_c.ravel(), minlength=n_c) >= min_piece_px
+    big[0] = False
+    n_pieces = int(big.sum())
+    if n_pieces < 2:
+        return None, n_pieces
+    pieces = big[lab_c]
+    # every pixel of the part to its nearest big piece
+    _, near = cv2.distanceTransformWithLabels(
+        (~pieces).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_CCOMP
+    )
+    # a pixel next to one of another piece (outside the part counts as neither)
+    lo = cv2.erode(np.where(part, near, n_c + 1).astype(np.float32), ring)
+    hi = cv2.dilate(np.where(part, near, 0).astype(np.float32), ring)
+    border = part & ((lo != near) | (hi != near))
+    ids = np.unique(near[pieces])
+    widths = [
+        min(
+            cv2.minAreaRect(
+                np.stack(_nonzero_yx((near == k) & part)[::-1], axis=1).astype(np.float32)
+            )[1]
+        )
+        for k in ids
+    ]
+    # the border is two pixels wide: its length is half its area
+    neck = 0.5 * border.sum()
+    if neck <= 0:
+        return None, n_pieces
+    limit = NECK_MAX_WIDTH_FRACTION
+    if distinct or neck > limit * min(widths):
+        colours = np.stack([np.median(d[(near == k) & pieces], axis=0) for k in ids])
+        apart = np.max(np.abs(colours[:, None, :] - colours[None, :, :]), axis=2)
+        np.fill_diagonal(apart, np.inf)
+        if apart.min() > NECK_DISTINCT_COLOUR_TOL_MULT * tol:
+            limit = NECK_DISTINCT_WIDTH_FRACTION
+        elif distinct:
+            return None, n_pieces
+    return (border if neck <= limit * min(widths) else None), n_pieces
 
 
 def _join_stripes(
@@ -614,11 +651,14 @@ def _local_paper_level(
     paper: np.ndarray, diff: np.ndarray, x0: int, y0: int, bw: int, bh: int
 ) -> np.ndarray | None:
     """Median ``diff`` (per channel) of the ``paper`` pixels in the box (x0, y0, bw, bh)
-    grown by ``NECK_PAPER_MARGIN_PX``, from every other pixel each way; None where fewer
-    than 25 of those are paper."""
+    grown by ``NECK_PAPER_MARGIN_PX``, from a grid of at most about 4096 of its pixels (every
+    other one each way, or sparser); None where fewer than 25 of those are paper."""
     h, w = paper.shape
     m = NECK_PAPER_MARGIN_PX
-    sl = np.s_[max(0, y0 - m) : min(h, y0 + bh + m) : 2, max(0, x0 - m) : min(w, x0 + bw + m) : 2]
+    ya, yb = max(0, y0 - m), min(h, y0 + bh + m)
+    xa, xb = max(0, x0 - m), min(w, x0 + bw + m)
+    k = max(2, math.isqrt((yb - ya) * (xb - xa) // 4096))
+    sl = np.s_[ya:yb:k, xa:xb:k]
     ys, xs = _nonzero_yx(paper[sl])
     if len(ys) < 25:
         return None
