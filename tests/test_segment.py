@@ -88,6 +88,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (40006, "clutter"),  # a light rect 2 px from a circle: its profiles ran onto it, +17 %
         (40016, "tilt_mid"),  # a light circle whose noise blobs cut its inside: missed whole
         (30000, "tilt_steep"),  # a light blob of a circle's texture read as a neck: cut in two
+        (30015, "shadows"),  # the sheet's hull cut a circle where the paper's corner lies dark
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:

@@ -1292,6 +1292,20 @@ def _marker_mask_and_seeds(
     return marker_mask, np.round(seeds[inside]).astype(int)
 
 
+def _shaded(diff: np.ndarray, where: np.ndarray, tol: float) -> np.ndarray:
+    """Mask of the pixels of ``where`` darker than the paper model with the paper's hue
+    (every channel's ``diff`` within ``tol`` of their mean, which is negative): paper in
+    shadow, which darkens the channels alike. All False for a gray image (no hue)."""
+    out = np.zeros(diff.shape[:2], bool)
+    if diff.ndim < 3 or diff.shape[2] < 3:
+        return out
+    ys, xs = _nonzero_yx(where)
+    v = diff[ys, xs]  # (N, 3): the few pixels asked about
+    mean = v.mean(axis=1, keepdims=True)
+    out[ys, xs] = (np.abs(v - mean).max(axis=1) < tol) & (mean[:, 0] < 0)
+    return out
+
+
 def _sheet(paper_like: np.ndarray) -> np.ndarray:
     """The sheet (uint8 mask): the convex hull of the largest solid piece of ``paper_like``
     (the paper's regions, only where the pixels look like paper themselves: a region that
@@ -1415,9 +1429,12 @@ def segment_objects(
     paper &= marker_mask == 0
 
     # the sheet: convex hull of the paper around the marker (the table outside is not searched;
-    # a bright patch of a table must not stretch the sheet over it)
+    # a bright patch of a table must not stretch the sheet over it), with the paper in deep
+    # shadow (shadows 30015: a circle cut by the hull where the paper's corner lies dark)
     big = seed_lut.copy() if paper_labels else is_paper & (areas > 0.002 * h * w)
-    sheet = _sheet(np.take(big, labels) & _within_all(diff, 2.0 * tol))
+    on_paper = np.take(big, labels)
+    paper_like = on_paper & _within_all(diff, 2.0 * tol)
+    sheet = _sheet(paper_like | _shaded(diff, on_paper & ~paper_like, tol))
 
     # objects the paper flooded through the gaps in their faint outlines
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
