@@ -162,8 +162,9 @@ HULL_MIN_COVER = 0.6
 HULL_MAX_GAP = 0.15
 HULL_BRIDGE_OVERLAP_PX = 3  # hull samples (~px) of covered outline a bridge takes in either side
 # An outline its own hull nearly all round (the edges lie on this fraction of it: a convex
-# object) encloses its hull: judged as a whole, as its own texture may cut its inside into
-# regions too narrow to count alone (tilt_mid 40016: a light circle's noise blobs)
+# object) encloses its hull: where no region inside counts alone, the hull is judged as a
+# whole, as the object's own texture may cut its inside into regions too narrow to count
+# alone (tilt_mid 40016: a light circle's noise blobs)
 HULL_WHOLE_MIN_COVER = 0.9
 # of the hull's inside (and of a region it cuts out) that must have been paper: objects found
 # already are left as they are
@@ -944,8 +945,15 @@ def _faint_in_box(
         on_edge = whole is not None and (
             whole[0].any() or whole[-1].any() or whole[:, 0].any() or whole[:, -1].any()
         )
-        if whole is not None and not on_edge and not whole[sy[inside], sx[inside]].any():
-            # the hull as one region: mostly paper before, not paper-coloured, wide
+        if (
+            whole is not None
+            and not acc.any()
+            and not on_edge
+            and not whole[sy[inside], sx[inside]].any()
+        ):
+            # where no region counted alone, the hull as one: mostly paper before, not
+            # paper-coloured, wide (where one did, the hull may hold a shadow beside it:
+            # tilt_steep 10016 at 12 MP, a light rounded rect +0.9 -> +4.4 % wide)
             d_in = diff[sl][whole]
             depth = cv2.distanceTransform(whole.view(np.uint8), cv2.DIST_L2, 3)
             if (
