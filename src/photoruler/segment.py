@@ -572,8 +572,6 @@ def _join_stripes(
         ys, xs = _nonzero_yx(inside)
         colour = np.median(diff[ys[::3] + y0, xs[::3] + x0], axis=0)  # every third: ample
         strips.append((k, *shape, colour))
-    if len(strips) < STRIPE_MIN_PIECES:
-        return obj
     m = len(strips)
     link = np.zeros((m, m), bool)
     cos_max = np.cos(np.radians(STRIPE_MAX_ANGLE_DEG))
