@@ -23,7 +23,6 @@ from photoruler.thickness import (
     _inside,
     _median,
     _rays,
-    _to_image,
     estimate_thickness,
 )
 from photoruler.types import CameraModel, LoadedImage
@@ -273,10 +272,15 @@ def test_best_wall_sums_strength_where_it_can_decide_with_every_candidates_answe
         assert np.array_equal(got.rays, want[2]) and np.array_equal(got.steps, want[3])
 
 
-def test_to_image_is_the_planes_to_the_bit() -> None:
+def test_the_planes_mapping_is_the_plain_homography_formula_to_the_bit() -> None:
+    """The rays go through plane.to_image, whose apply_homography divides axis by axis for
+    speed: the same sums as the plain broadcast formula, bit for bit (lens or none)."""
     photo, _truth, scene = _photo(SEEDS[0])
     plane = _measure(photo, scene).plane
     lens = CameraModel(3000.0, (2000.0, 1500.0), "profile", distortion=(0.05, -0.02, 0, 0, 0))
-    pts = np.random.default_rng(7).normal(0, 200, (9, 31, 2))
-    for p in (plane, replace(plane, camera=lens)):
-        assert np.array_equal(_to_image(p, pts), p.to_image(pts.reshape(-1, 2)).reshape(pts.shape))
+    pts = np.random.default_rng(7).normal(0, 200, (9 * 31, 2))
+    h = plane.plane_to_image
+    hom = pts @ h[:, :2].T + h[:, 2]
+    plain = hom[:, :2] / hom[:, 2:3]
+    assert np.array_equal(plane.to_image(pts), plain)
+    assert np.array_equal(replace(plane, camera=lens).to_image(pts), lens.distort(plain))

@@ -109,23 +109,6 @@ def _rays(start: FloatArray, direction: FloatArray, t: FloatArray) -> FloatArray
     return out
 
 
-def _to_image(plane: Plane, pts_mm: FloatArray) -> FloatArray:
-    """``plane.to_image`` of ``(..., 2)`` points, to the bit, in their shape.
-
-    The homography's offset and division axis by axis (see _rays): over a last axis of 3
-    and 2 they took two thirds of the mapping's time.
-    """
-    h = plane.plane_to_image
-    hom = pts_mm.reshape(-1, 2) @ h[:, :2].T
-    w = hom[:, 2] + h[2, 2]
-    out: FloatArray = np.empty((len(hom), 2))
-    for c in range(2):
-        np.divide(hom[:, c] + h[c, 2], w, out=out[:, c])
-    if plane.camera is not None and plane.camera.distortion:
-        out = plane.camera.distort(out)
-    return out.reshape(pts_mm.shape)
-
-
 def _inside(outline_px: FloatArray, pts_px: FloatArray, margin_px: float) -> np.ndarray:
     """Whether each point lies inside ``outline_px`` by more than ``margin_px``.
 
@@ -389,7 +372,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     pre = int(np.ceil(_OUTSIDE_PX * mm_per_px / step))  # samples outside the outline
     t = np.arange(-pre, int(reach / step)) * step
     pts_mm = _rays(q[idx], u[idx], t)
-    pts_px = _to_image(plane, pts_mm)
+    pts_px = plane.to_image(pts_mm.reshape(-1, 2)).reshape(pts_mm.shape)
     prof = _sample(gray, pts_px)
     start = pre + max(2, round(4 * mm_per_px / step))  # past the outline's own edge
     # only while the ray is still inside the outline (short of its edge's blur): a ray
@@ -423,7 +406,7 @@ def estimate_thickness(gray: np.ndarray, plane: Plane, obj: ObjectMeasurement) -
     if len(back) >= 6 and abs(near_c) > 0:
         inward = -normal[back]
         pts_b = _rays(q[back], inward, t)
-        px_b = _to_image(plane, pts_b)
+        px_b = plane.to_image(pts_b.reshape(-1, 2)).reshape(pts_b.shape)
         prof_b = _sample(gray, px_b)
         prof_b, first_b, _ = _within(
             prof_b, obj.contour_px, px_b, np.ones((1, len(t)), bool), start
