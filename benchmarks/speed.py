@@ -12,7 +12,9 @@ imdecode, 1.5x slower than simplejpeg);
 ``Measurement.stage_seconds``); "thesis" is decode + the thesis method. The
 three are timed in turn within every run, so that a slow spell of the machine hits all of
 them alike; the table gives median seconds, and each as the median over runs of its
-multiple of that run's decoding.
+multiple of that run's decoding. ``--keep-freed-memory`` first tunes glibc as the batch
+faces do for their workers (see ``photoruler.batch.keep_freed_memory``): decoding and
+measuring then reuse freed memory instead of page-faulting it in.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import cv2  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from photoruler.batch import keep_freed_memory  # noqa: E402
 from photoruler.config import MeasureOptions  # noqa: E402
 from photoruler.io import load_image  # noqa: E402
 from photoruler.pipeline import measure_image  # noqa: E402
@@ -52,7 +55,14 @@ def main() -> None:
     ap.add_argument("--photos", type=int, default=3)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--size", default="4000x3000")
+    ap.add_argument(
+        "--keep-freed-memory",
+        action="store_true",
+        help="tune glibc as a batch worker is (photoruler.batch.keep_freed_memory)",
+    )
     args = ap.parse_args()
+    if args.keep_freed_memory and not keep_freed_memory():
+        ap.error("--keep-freed-memory needs glibc")
     w, h = (int(v) for v in args.size.split("x"))
     cv2.setNumThreads(1)
     tmp = Path(tempfile.mkdtemp(prefix="photoruler-speed-"))
@@ -87,8 +97,9 @@ def main() -> None:
     o_x = statistics.median(r[1] / r[0] for r in rows)
     t_x = statistics.median(r[2] / r[0] for r in rows)
     print()
+    tuned = ", freed memory kept (as in a batch worker)" if args.keep_freed_memory else ""
     print(
-        f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs"
+        f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs{tuned}"
     )
     print()
     print("| step | seconds | x decode |")

@@ -177,6 +177,8 @@ def child_photoruler(folder: Path, out: Path, jobs: int, dask: bool) -> dict[str
             force=True,
         )
 
+    if not dask:  # as the CLI does: with --jobs 1 its own process measures
+        batch.keep_freed_memory()
     if dask:
         from dask.distributed import LocalCluster
 

@@ -6,6 +6,8 @@ import csv
 import json
 import os
 import platform
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -503,3 +505,40 @@ def _svg_paths(path: Path) -> tuple[Any, dict[int, np.ndarray]]:
         nums = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", d)]
         out[int(g.get("id", "").removeprefix("object-"))] = np.array(nums).reshape(-1, 2)
     return root, out
+
+
+_FAULTS_SCRIPT = """
+import resource, sys
+import numpy as np
+from photoruler.batch import keep_freed_memory
+if sys.argv[1] == "tuned" and not keep_freed_memory():
+    print("untuned")
+    raise SystemExit
+def photo():  # a 12 MP BGR photo's worth of memory, written as a decoder would
+    a = np.empty(36_000_000, np.uint8)
+    a[::4096] = 1
+    return a
+photo()
+f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+photo()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
+def test_batch_workers_reuse_freed_photo_memory() -> None:
+    # a fresh process each: the tuning lasts for the rest of a process's life
+    def faults(mode: str) -> str:
+        run = subprocess.run(
+            [sys.executable, "-c", _FAULTS_SCRIPT, mode], capture_output=True, text=True, check=True
+        )
+        return run.stdout.strip()
+
+    plain, tuned = faults("plain"), faults("tuned")
+    if tuned == "untuned":
+        pytest.skip("not glibc")
+    # untuned, the second photo-sized array is a fresh mmap that faults in again (4 KiB pages,
+    # or 2 MiB ones where NumPy asks for transparent huge pages: at least 17 faults, each
+    # zeroing its page); tuned, it reuses the first one's memory
+    assert int(plain) >= 17
+    assert int(tuned) * 10 < int(plain)

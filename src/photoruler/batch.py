@@ -547,7 +547,6 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
     t0, cpu0 = time.perf_counter(), time.process_time()
     if task.get("one_thread"):  # a Dask worker
         _init_worker()
-        _tune_malloc()
     res: dict[str, Any] = {
         "key": task["key"],
         "source": task["source"],
@@ -604,35 +603,49 @@ def _one_line(text: str) -> str:
 
 
 def _init_worker() -> None:
-    """Process-pool initializer: one CPU core per job."""
+    """Process-pool initializer: one CPU core per job, freed memory kept for the next photo."""
     with contextlib.suppress(Exception):
         import cv2
 
         cv2.setNumThreads(1)
+    keep_freed_memory()
 
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
+# a 12 MP photo's pixels are 36 MB: over the largest mmap threshold glibc adapts to (32 MiB)
+_MMAP_THRESHOLD_BYTES = 256 * 2**20
+_TRIM_THRESHOLD_BYTES = 512 * 2**20
 _malloc_tuned = False
 
 
-def _tune_malloc() -> None:
-    """Undo a tiny ``MALLOC_TRIM_THRESHOLD_`` (Dask's nanny sets 64 KiB) in this process.
+def keep_freed_memory() -> bool:
+    """Let this process keep the memory it frees for the next photo (glibc only; once per
+    process, for the rest of its life). True where it took effect.
 
-    With it glibc stops adapting its mmap threshold, so every large NumPy array of a 12 MP
-    photo is a fresh mmap that page-faults in: measured 1.5-1.8x slower per photo. These are
-    the values glibc's own adaptation reaches (32 MiB mmap threshold, trim above 64 MiB).
+    glibc hands every allocation over its mmap threshold (adaptive, at most 32 MiB; Dask's
+    nanny fixes it at 64 KiB with ``MALLOC_TRIM_THRESHOLD_``) straight back to the system when
+    it is freed, so each of a 12 MP measurement's photo-sized arrays page-faults in afresh:
+    about 8,000-11,000 faults, a sixth of the measuring time. With arrays up to 256 MiB taken
+    from the heap and up to 512 MiB of free heap kept, a batch worker's next photo reuses
+    them (``benchmarks/throughput.py``). A worker's resident memory then stays near its peak
+    between photos instead of falling back; the batch faces call this for their worker
+    processes, never the library's ``measure``.
     """
     global _malloc_tuned
-    if _malloc_tuned or not os.environ.get("MALLOC_TRIM_THRESHOLD_"):
-        return
-    _malloc_tuned = True
-    with contextlib.suppress(Exception):
+    if _malloc_tuned:
+        return True
+    try:
         import ctypes
 
         libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(_M_MMAP_THRESHOLD, 32 * 2**20)
-        libc.mallopt(_M_TRIM_THRESHOLD, 64 * 2**20)
+        ok = bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES)) and bool(
+            libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES)
+        )
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl)
+        return False
+    _malloc_tuned = ok
+    return ok
 
 
 # ------------------------------------------------------------------- results on disk

@@ -210,7 +210,7 @@ def run_batch_command(
     as_json: bool = False,
 ) -> int:
     """Run ``measure`` as a batch; return the exit code (0, 1 or 130)."""
-    from ..batch import format_summary, run_batch
+    from ..batch import format_summary, keep_freed_memory, run_batch
 
     out = batch_opts.get("out_dir")
     if not out:
@@ -231,6 +231,7 @@ def run_batch_command(
             f"in a batch, --annotate takes no file name: annotated photos go to {out}/annotated/"
         )
     quiet = bool(batch_opts.get("quiet"))
+    keep_freed_memory()  # this process measures too with --jobs 1
     summary = run_batch(
         list(images),
         out,
