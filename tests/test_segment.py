@@ -287,6 +287,40 @@ def test_a_spur_of_the_coarse_outline_onto_the_paper_is_not_followed() -> None:
     assert np.abs(refined[top_side, 1] - 59.5).max() < 0.3
 
 
+def test_a_serrated_side_keeps_its_crests() -> None:
+    """A leaf-like side waving 2.5 px either way every 60 px (its crests turn on a 36 px
+    radius), rendered supersampled and blurred, refined from a coarse outline 1.5 px outside
+    at the benchmark's working scale: every point lies on the true side, crests included.
+    The harder smoothing of straight stretches, applied to turns of 12 working px radius and
+    more, had pulled every crest 0.13 px inside (0.17 px at worst; the benchmark's polygons
+    read 0.48 % narrow on average)."""
+    h, w, ss, lam, amp, scale = 200, 320, 8, 60.0, 2.5, 1.5625
+
+    def top(x: np.ndarray) -> np.ndarray:
+        return 60.0 - amp * np.cos(2 * np.pi * (x - 160.0) / lam)
+
+    yy, xx = np.mgrid[0 : h * ss, 0 : w * ss]
+    x_fine, y_fine = (xx + 0.5) / ss - 0.5, (yy + 0.5) / ss - 0.5
+    inside = (y_fine >= top(x_fine)) & (y_fine <= 140) & (x_fine >= 40) & (x_fine <= 280)
+    img = cv2.resize(
+        np.where(inside, 40.0, PAPER).astype(np.float32), (w, h), interpolation=cv2.INTER_AREA
+    )
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    bgr = np.repeat(np.clip(img, 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    xs = np.arange(38.0, 282.0, scale)
+    coarse = np.array(
+        [(x, top(x) - 1.5) for x in xs]
+        + [(282.0, y) for y in np.arange(top(282.0) - 1.5, 142.0, scale)]
+        + [(x, 141.5) for x in xs[::-1]]
+        + [(38.0, y) for y in np.arange(141.5, top(38.0) - 1.5, -scale)]
+    )
+    refined, _ = seg.refine_outline(bgr, coarse, scale=scale)
+    refined, _ = seg.refine_outline(bgr, refined, scale=scale, from_coarse=False)
+    side = (refined[:, 1] < 90) & (refined[:, 0] > 70) & (refined[:, 0] < 250)
+    assert side.sum() > 100
+    assert np.abs(refined[side, 1] - top(refined[side, 0])).max() < 0.06
+
+
 def test_close_pairs_are_every_pair_within_the_radius():
     from photoruler.segment import _close_pairs
 

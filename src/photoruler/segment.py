@@ -73,6 +73,7 @@ LINK_GAP_PX = 14.0  # working px: loose chain ends this close may be joined by a
 LINK_MIN_STEP_FRACTION = 0.9  # of the points on such a line that must lie on a sharp step
 _NEAR = 4  # points: a corner within this many points keeps its shape (no shrink correction)
 _FAR = 10  # points: straight stretches this far from any corner are smoothed harder
+STRONG_SMOOTH_MIN_RADIUS_WORKING_PX = 24.0  # ... where no turn is tighter (full at 2x this)
 # refined points further out than this (working px) from the median of their +-WILD_HALF_POINTS
 # neighbours are wild (a corner rounded by the coarse mask stands out less than a pixel)
 WILD_OFFSET_WORKING_PX = 1.5
@@ -1737,11 +1738,17 @@ def refine_outline(
     # the smallest turning radius within +-4 points decides (a corner's flank counts too)
     near = _circular_min(radius, _NEAR)
     gain = np.clip((near - 6.0 * scale) / (6.0 * scale), 0.0, 1.0)
-    # along straight sides and gentle curves, smooth harder (and correct its shrink)
+    # along straight sides and gentle curves, smooth harder (and correct its shrink). Only
+    # where every turning radius within _FAR points is over STRONG_SMOOTH_MIN_RADIUS working
+    # px: the shrink correction is first-order, exact on a circle's arc but not on a wavy
+    # side, whose crests it left flattened (a leaf's serrated side with crests of 36 px
+    # radius: 0.13 px inside; the benchmark's polygons read 0.48 % narrow on average, 0.34 %
+    # since the limit went from 12 to 24 working px)
     strong = _smooth_closed(raw, 3.0 * OFFSET_SMOOTH_POINTS)
     strong = strong + (strong - _smooth_closed(strong, 3.0 * OFFSET_SMOOTH_POINTS))
     far = _circular_min(radius, _FAR)
-    gain2 = np.clip((far - 12.0 * scale) / (12.0 * scale), 0.0, 1.0)
+    r_min = STRONG_SMOOTH_MIN_RADIUS_WORKING_PX * scale
+    gain2 = np.clip((far - r_min) / r_min, 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
     sharp = float(np.nanmedian(width)) if np.isfinite(width).any() else float(scale)
