@@ -182,6 +182,9 @@ def child_photoruler(folder: Path, out: Path, jobs: int, dask: bool) -> dict[str
     if dask:
         from dask.distributed import LocalCluster
 
+        # as the README starts Dask workers: one malloc arena (see batch.keep_freed_memory)
+        os.environ.setdefault("MALLOC_ARENA_MAX", "1")
+
         with LocalCluster(
             n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster:

@@ -631,6 +631,11 @@ def keep_freed_memory() -> bool:
     them (``benchmarks/throughput.py``). A worker's resident memory then stays near its peak
     between photos instead of falling back; the batch faces call this for their worker
     processes, never the library's ``measure``.
+
+    A Dask worker measures on a thread of its own, whose glibc arena (made before any task
+    runs) unmaps a freed photo-sized heap whatever these settings say: start Dask workers
+    with ``MALLOC_ARENA_MAX=1`` in their environment (one arena for every thread) for the
+    same effect.
     """
     global _malloc_tuned
     if _malloc_tuned:
