@@ -540,6 +540,8 @@ def test_the_markers_edge_width_follows_the_photos_blur() -> None:
     [
         (40002, "shadows", "light_grey_polygon"),  # on its shadow's rim: 15 % wide
         (40017, "clutter", "light_grey_pen"),  # the same: 50 % wide
+        # one side on its shadow's soft rim, the rest crisp: 10.6 % wide, unflagged before
+        (1011, "light_grey", "light_grey_rect"),
     ],
 )
 def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
@@ -548,7 +550,10 @@ def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
     """A light-grey object's outline that follows the rim of its own shadow lies on a ramp
     5x as wide as the marker's edge: it is flagged and said, with the ramp's width as its
     error bar per side (which, for the polygon, now holds its true width: it was 0.7 mm at
-    95 %, 3 mm short). Every other object of the scene keeps its crisp outline unflagged."""
+    95 %, 3 mm short). Where only one side lies on the rim (light_grey 1011's rect: its
+    median edge is crisp, its softest eighth 7x the marker's), that stretch decides, and its
+    width is the error bar. Every other object of the scene keeps its crisp outline
+    unflagged."""
     truth, m = _measured(seed, category)
     objs = [t for t in truth.objects if not t.touches_border]
     for t, o, _ in match(objs, m.objects):
@@ -559,9 +564,26 @@ def test_an_outline_on_a_shadows_rim_is_flagged_soft_and_the_crisp_ones_are_not(
         if t.name == name:
             assert any(w.startswith(f"object {o.id}'s outline is soft") for w in m.warnings)
             assert o.sigma_mm.width_mm > 1.0
-    if seed == 40002:
+    if seed in (40002, 1011):
         ((t, o, _),) = match([t for t in objs if t.name == name], m.objects)
         assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+
+
+def test_the_softest_stretch_is_the_widest_edge_over_an_eighth_of_the_outline() -> None:
+    """Crisp edges (0.8 px) with a soft quarter (4 px) read 4 px; a soft run of a sixteenth
+    (under half the window) does not lift it; points without an edge count as the median."""
+    n = 160
+    widths = np.full(n, 0.8)
+    widths[150:] = 4.0
+    widths[:30] = 4.0  # a quarter of the outline, wrapping round its start
+    assert seg.softest_stretch_px(widths, 1.5) == pytest.approx(4.0)
+    short = np.full(n, 0.8)
+    short[40:50] = 4.0
+    assert seg.softest_stretch_px(short, 1.5) == pytest.approx(0.8)
+    failed = np.full(n, 0.8)
+    failed[60:100] = np.nan
+    assert seg.softest_stretch_px(failed, 1.5) == pytest.approx(0.8)
+    assert seg.softest_stretch_px(2.5, 1.5) == 2.5  # an outline too faint to refine
 
 
 def test_an_outline_shorter_than_the_smoothing_kernel_is_smoothed_round_its_loop() -> None:

@@ -21,6 +21,9 @@ PARALLAX_WARN_FRACTION = 0.02
 # scenes (seeds 1000+ and 40000+, 666 objects) well-placed outlines stay under 1.7x; the soft
 # ones reach 3-6x, and three of the four were 15-66 % off
 SOFT_OUTLINE_RATIO = 2.5
+# The same judgement on the outline's softest eighth (see segment.softest_stretch_px): one
+# side of a light object against its own soft shadow can be a ramp while the rest is crisp
+SOFT_STRETCH_RATIO = 3.0
 
 UNITS_PER_MM = {"mm": 1.0, "cm": 0.1, "in": 1.0 / 25.4}
 

@@ -166,6 +166,7 @@ def measure_region(
         sigma_mm=None,
         flags=tuple(flags),
         edge_sharpness_px=r.edge_sharpness_px,
+        softest_edge_px=r.softest_edge_px,
         height_correction_mm=correction,
     )
 

@@ -19,6 +19,7 @@ from .config import (
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
     SOFT_OUTLINE_RATIO,
+    SOFT_STRETCH_RATIO,
     MeasureOptions,
 )
 from .dimensions import measure_objects, with_uncertainty
@@ -196,12 +197,23 @@ def _judge(
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
         softness = o.edge_sharpness_px / marker_edge_px if marker_edge_px else 0.0
         soft = softness > SOFT_OUTLINE_RATIO
-        sigma = object_uncertainty(o, plane, soft_outline=soft)
-        if soft:
+        # or only a stretch of it: a light object's side against its own shadow
+        stretch = o.softest_edge_px / marker_edge_px if marker_edge_px else 0.0
+        part = not soft and stretch > SOFT_STRETCH_RATIO
+        sigma = object_uncertainty(
+            o, plane, soft_outline=soft or part, soft_edge_px=o.softest_edge_px if part else None
+        )
+        if soft or part:
             flags.append("soft_outline")
+            what = (
+                f"outline is soft (its edge {o.edge_sharpness_px:.1f} px wide, "
+                f"{softness:.0f}x the marker's)"
+                if soft
+                else f"outline is soft along an eighth of it (its edge {o.softest_edge_px:.1f} "
+                f"px wide there, {stretch:.0f}x the marker's)"
+            )
             warnings.append(
-                f"object {o.id}'s outline is soft (its edge {o.edge_sharpness_px:.1f} px wide, "
-                f"{softness:.0f}x the marker's): it may follow a shadow's rim or a faint edge "
+                f"object {o.id}'s {what}: it may follow a shadow's rim or a faint edge "
                 "rather than the object; its size is less certain "
                 f"(±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
             )

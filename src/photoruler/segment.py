@@ -74,6 +74,7 @@ LINK_MIN_STEP_FRACTION = 0.9  # of the points on such a line that must lie on a 
 _NEAR = 4  # points: a corner within this many points keeps its shape (no shrink correction)
 _FAR = 10  # points: straight stretches this far from any corner are smoothed harder
 STRONG_SMOOTH_MIN_RADIUS_WORKING_PX = 24.0  # ... where no turn is tighter (full at 2x this)
+SOFT_STRETCH_FRACTION = 0.125  # of an outline's points: its softest stretch is judged too
 # refined points further out than this (working px) from the median of their +-WILD_HALF_POINTS
 # neighbours are wild (a corner rounded by the coarse mask stands out less than a pixel)
 WILD_OFFSET_WORKING_PX = 1.5
@@ -1482,7 +1483,7 @@ def segment_objects(
         faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
         hued_near = cv2.dilate(hued.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
-    regions: list[tuple[float, FloatArray, bool, float]] = []
+    regions: list[tuple[float, FloatArray, bool, float, float]] = []
     border = 2
     # the objects' coarse masks by label: a profile must not run into a neighbour
     obj_labels = np.zeros((h, w), np.int32) if len(cnts) > 1 else None
@@ -1513,7 +1514,10 @@ def segment_objects(
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
         others = (obj_labels, k + 1) if obj_labels is not None else None
-        refined, sharp = refine_outline(gray_full, to_full(pts_small), scale=f, others=others)
+        refined, widths = refine_outline_widths(
+            gray_full, to_full(pts_small), scale=f, others=others
+        )
+        sharp, softest = _median_width(widths, f), softest_stretch_px(widths, f)
         # the coarse outline carries the edge band (a working px all round), which lifts a
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
@@ -1522,10 +1526,16 @@ def segment_objects(
         refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False, others=others)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
-        regions.append((area_mm2, refined, touches, sharp))
+        regions.append((area_mm2, refined, touches, sharp, softest))
     regions.sort(key=lambda r: -r[0])
     out = [
-        ObjectRegion(id=k, contour_px=r[1], touches_border=r[2], edge_sharpness_px=r[3])
+        ObjectRegion(
+            id=k,
+            contour_px=r[1],
+            touches_border=r[2],
+            edge_sharpness_px=r[3],
+            softest_edge_px=r[4],
+        )
         for k, r in enumerate(regions)
     ]
     dbg = SegmentDebug(scale=f, edges=edges, paper=paper, objects=obj) if debug else None
@@ -1640,11 +1650,52 @@ def refine_outline(
     from_coarse: bool = True,
     others: tuple[np.ndarray, int] | None = None,
 ) -> tuple[FloatArray, float]:
+    """Move a coarse outline onto the object's edge, sub-pixel, at full resolution: the
+    refined outline and the median edge width (see :func:`refine_outline_widths`)."""
+    refined, widths = refine_outline_widths(
+        image, pts_px, scale=scale, from_coarse=from_coarse, others=others
+    )
+    return refined, _median_width(widths, scale)
+
+
+def _median_width(widths: np.ndarray | float, scale: float) -> float:
+    """The median of an outline's edge widths (a number as it is: see refine_outline_widths;
+    the working copy's scale where no point found its edge)."""
+    if isinstance(widths, float):
+        return widths
+    return float(np.nanmedian(widths)) if np.isfinite(widths).any() else float(scale)
+
+
+def softest_stretch_px(widths: np.ndarray | float, scale: float) -> float:
+    """The edge width of an outline's softest stretch: the largest median width over any
+    ``SOFT_STRETCH_FRACTION`` of its points in a row (points without an edge count as the
+    outline's median). A light object's side against its own soft shadow is a ramp there
+    while the rest of its outline is crisp (light_grey 1011: a rect read 10.6 % wide, its
+    median edge 0.9 px, a quarter of it 4 px)."""
+    med = _median_width(widths, scale)
+    if isinstance(widths, float) or len(widths) < 8:
+        return med
+    from scipy.ndimage import median_filter  # a running median round the loop, in C
+
+    w = np.where(np.isfinite(widths), widths, med)
+    half = max(2, round(SOFT_STRETCH_FRACTION * len(w) / 2))
+    return float(np.max(median_filter(w, size=2 * half + 1, mode="wrap")))
+
+
+def refine_outline_widths(
+    image: np.ndarray,
+    pts_px: FloatArray,
+    *,
+    scale: float,
+    from_coarse: bool = True,
+    others: tuple[np.ndarray, int] | None = None,
+) -> tuple[FloatArray, np.ndarray | float]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
     ``pts_px`` is a closed outline (full-resolution pixels) found on an image ``scale`` times
     smaller, lying up to ~2 working pixels outside the edge. Returns the refined outline and
-    the median edge width (10-90 %, in px).
+    each point's edge width (1 sigma, px; NaN where none was found), or one number for the
+    whole outline where it was too faint to refine.
 
     The segmentation runs it twice: first from the coarse outline, then (``from_coarse``
     False) from its result. The coarse outline follows the working copy's pixel steps and
@@ -1751,8 +1802,7 @@ def refine_outline(
     gain2 = np.clip((far - r_min) / r_min, 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
-    sharp = float(np.nanmedian(width)) if np.isfinite(width).any() else float(scale)
-    return refined, sharp
+    return refined, width
 
 
 def _stop_at_others(

@@ -318,6 +318,7 @@ class ObjectRegion:
     touches_border: bool = False
     edge_sharpness_px: float = 1.0  # mean width (1 sigma) of the outline's edge, pixels
     wall_px: float = 0.0  # estimated width of a visible side wall along the outline, pixels
+    softest_edge_px: float = 0.0  # the edge width of its softest eighth, pixels (0: unknown)
 
     def __post_init__(self) -> None:
         pts = as_points("contour_px", self.contour_px)
@@ -358,6 +359,7 @@ class ObjectMeasurement:
     flags: tuple[str, ...] = ()  # "outside_markers", "likely_thick", "soft_outline"
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
+    softest_edge_px: float = 0.0  # the edge width of its softest eighth, pixels (0: unknown)
     # (length, width) the footprint correction took off the visible outline's, when a height
     # was given: the uncertainty stage scales its share of the error from it
     height_correction_mm: tuple[float, float] | None = None

@@ -82,20 +82,26 @@ def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float
 
 
 def object_uncertainty(
-    o: ObjectMeasurement, plane: Plane, *, soft_outline: bool = False
+    o: ObjectMeasurement,
+    plane: Plane,
+    *,
+    soft_outline: bool = False,
+    soft_edge_px: float | None = None,
 ) -> Uncertainty:
     """1-sigma uncertainty of ``o``'s length, width and area (see module doc).
 
     A ``soft_outline`` (an edge far wider than the photo's own, see the pipeline's flag) lies
     somewhere on a ramp, not on a step: each side is then located only to the ramp's own
-    width (1 sigma), not to a fraction of it.
+    width (1 sigma), not to a fraction of it; ``soft_edge_px`` is that width where only a
+    stretch of the outline is soft (its softest eighth), else the outline's median edge.
     """
     # part 1: the plane
     sl, sw, sa = _plane_part(o, plane)
     # part 2: the outline's own edge location
     mmpp = plane.mm_per_px_near(o.contour_px)
     fraction = 1.0 if soft_outline else EDGE_SIGMA_FRACTION
-    edge_px = max(EDGE_SIGMA_FLOOR_PX, fraction * o.edge_sharpness_px)
+    width_px = soft_edge_px if soft_outline and soft_edge_px else o.edge_sharpness_px
+    edge_px = max(EDGE_SIGMA_FLOOR_PX, fraction * width_px)
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
     ew = el
