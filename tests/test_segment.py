@@ -583,7 +583,8 @@ def test_the_softest_stretch_is_the_widest_edge_over_an_eighth_of_the_outline() 
     failed = np.full(n, 0.8)
     failed[60:100] = np.nan
     assert seg.softest_stretch_px(failed, 1.5) == pytest.approx(0.8)
-    assert seg.softest_stretch_px(2.5, 1.5) == 2.5  # an outline too faint to refine
+    # an outline too faint to refine: every point the coarse outline's edge width
+    assert seg.softest_stretch_px(np.full(n, 2.5), 1.5) == 2.5
 
 
 def test_an_outline_shorter_than_the_smoothing_kernel_is_smoothed_round_its_loop() -> None:

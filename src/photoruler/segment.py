@@ -1266,7 +1266,7 @@ def marker_edge_width_px(
             continue
         # from a working px outside, as a coarse outline lies
         _, width = refine_outline(base, pts + f * outward_normals(pts), scale=f, from_coarse=False)
-        widths.append(width)
+        widths.append(median_edge_px(width, f))
     return float(np.median(widths)) if widths else None
 
 
@@ -1514,10 +1514,8 @@ def segment_objects(
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
         others = (obj_labels, k + 1) if obj_labels is not None else None
-        refined, widths = refine_outline_widths(
-            gray_full, to_full(pts_small), scale=f, others=others
-        )
-        sharp, softest = _median_width(widths, f), softest_stretch_px(widths, f)
+        refined, widths = refine_outline(gray_full, to_full(pts_small), scale=f, others=others)
+        sharp, softest = median_edge_px(widths, f), softest_stretch_px(widths, f)
         # the coarse outline carries the edge band (a working px all round), which lifts a
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
@@ -1642,38 +1640,20 @@ def _smooth_closed(pts: FloatArray, sigma: float) -> FloatArray:
     return np.stack([xs, ys], axis=1)[:n]
 
 
-def refine_outline(
-    image: np.ndarray,
-    pts_px: FloatArray,
-    *,
-    scale: float,
-    from_coarse: bool = True,
-    others: tuple[np.ndarray, int] | None = None,
-) -> tuple[FloatArray, float]:
-    """Move a coarse outline onto the object's edge, sub-pixel, at full resolution: the
-    refined outline and the median edge width (see :func:`refine_outline_widths`)."""
-    refined, widths = refine_outline_widths(
-        image, pts_px, scale=scale, from_coarse=from_coarse, others=others
-    )
-    return refined, _median_width(widths, scale)
-
-
-def _median_width(widths: np.ndarray | float, scale: float) -> float:
-    """The median of an outline's edge widths (a number as it is: see refine_outline_widths;
-    the working copy's scale where no point found its edge)."""
-    if isinstance(widths, float):
-        return widths
+def median_edge_px(widths: np.ndarray, scale: float) -> float:
+    """The median of an outline's edge widths (see :func:`refine_outline`; the working
+    copy's ``scale`` where no point found its edge)."""
     return float(np.nanmedian(widths)) if np.isfinite(widths).any() else float(scale)
 
 
-def softest_stretch_px(widths: np.ndarray | float, scale: float) -> float:
+def softest_stretch_px(widths: np.ndarray, scale: float) -> float:
     """The edge width of an outline's softest stretch: the largest median width over any
     ``SOFT_STRETCH_FRACTION`` of its points in a row (points without an edge count as the
     outline's median). A light object's side against its own soft shadow is a ramp there
     while the rest of its outline is crisp (light_grey 1011: a rect read 10.6 % wide, its
     median edge 0.9 px, a quarter of it 4 px)."""
-    med = _median_width(widths, scale)
-    if isinstance(widths, float) or len(widths) < 8:
+    med = median_edge_px(widths, scale)
+    if len(widths) < 8:
         return med
     from scipy.ndimage import median_filter  # a running median round the loop, in C
 
@@ -1682,20 +1662,20 @@ def softest_stretch_px(widths: np.ndarray | float, scale: float) -> float:
     return float(np.max(median_filter(w, size=2 * half + 1, mode="wrap")))
 
 
-def refine_outline_widths(
+def refine_outline(
     image: np.ndarray,
     pts_px: FloatArray,
     *,
     scale: float,
     from_coarse: bool = True,
     others: tuple[np.ndarray, int] | None = None,
-) -> tuple[FloatArray, np.ndarray | float]:
+) -> tuple[FloatArray, np.ndarray]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
     ``pts_px`` is a closed outline (full-resolution pixels) found on an image ``scale`` times
     smaller, lying up to ~2 working pixels outside the edge. Returns the refined outline and
-    each point's edge width (1 sigma, px; NaN where none was found), or one number for the
-    whole outline where it was too faint to refine.
+    each point's edge width (1 sigma, px; NaN where none was found; every point the coarse
+    outline's usual edge width where the outline was too faint to refine).
 
     The segmentation runs it twice: first from the coarse outline, then (``from_coarse``
     False) from its result. The coarse outline follows the working copy's pixel steps and
@@ -1756,7 +1736,7 @@ def refine_outline_widths(
         # too faint to refine (an object nearly as bright as the paper beside it): the coarse
         # outline, moved in by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX);
         # in the second pass, the first pass's outline stands
-        sharp_coarse = COARSE_EDGE_WIDTH_WORKING_PX * scale
+        sharp_coarse = np.full(n, COARSE_EDGE_WIDTH_WORKING_PX * scale)
         if not from_coarse:
             return np.asarray(pts_px, float), sharp_coarse
         return pts - COARSE_INSET_WORKING_PX * scale * normal, sharp_coarse
