@@ -171,6 +171,44 @@ def test_objects_joined_by_a_paper_neck_are_cut_apart_and_one_object_stays_whole
     assert (out[:, 150:] == obj[:, 150:]).all()
 
 
+def test_a_textured_objects_paper_coloured_patch_by_its_outline_is_no_bay() -> None:
+    """light_grey 1010: a noise-textured light circle 29 mm across, whose light patches are
+    as bright as the paper, read 12.7 % narrow: the patches beside its outline were paper,
+    held off the sheet only by the outline's thin edge band, and the opening cut that off."""
+    truth, m = _measured(1010, "light_grey")
+    circle = next(t for t in truth.objects if t.kind == "circle")
+    ((_, o, _),) = match([circle], m.objects)
+    assert o is not None
+    assert o.length_mm == pytest.approx(circle.visible.length_mm, rel=0.015)
+    assert o.width_mm == pytest.approx(circle.visible.width_mm, rel=0.015)
+
+
+def test_a_hole_is_filled_only_inside_one_object() -> None:
+    """Left: a disc with a paper patch inside its rim band, the band open by 2 px (the gap
+    closes): filled, though the opening left a bit of band on its own. Right: two rects 2 px
+    apart, bridged at both ends, around a strip of paper: left as it is. A ring whose hole is
+    most of it stays a ring."""
+    obj = np.zeros((140, 330), np.uint8)
+    cv2.circle(obj, (60, 70), 50, 1, -1)
+    cv2.ellipse(obj, (60, 70), (42, 42), 0, 150, 210, 0, 6)  # a patch inside the 4 px band
+    obj[69:71, 8:20] = 0  # ... which a gap opens
+    obj[20:120, 140:180] = 1
+    obj[20:120, 182:222] = 1
+    obj[20:24, 180:182] = obj[116:120, 180:182] = 1
+    cv2.circle(obj, (280, 70), 40, 1, -1)
+    cv2.circle(obj, (280, 70), 34, 0, -1)
+    holes = seg._small_holes(obj)
+    opened = obj.copy()
+    opened[40:100, 8:17] = 0  # the opening cut the band, a sliver of it left on its own
+    opened[50:60, 12:15] = 1
+    out = seg._fill_holes_within(opened, holes, 20)
+    assert opened[70, 18] == 0 and opened[84, 21] == 0
+    assert out[70, 18] == 1 and out[84, 21] == 1  # the patch is the disc's
+    assert (out[24:116, 180:182] == 0).all()  # the strip between the rects stays paper
+    assert out[70, 280] == 0  # the ring's hole too
+    assert ((out > 0) == ((opened > 0) | (out > opened))).all()
+
+
 def test_two_objects_of_their_own_colours_joined_over_most_of_the_narrower_ones_width_are_cut_apart() -> (
     None
 ):
@@ -261,6 +299,20 @@ def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:
         assert o is not None and dist < t.visible.width_mm * t.px_per_mm, t.name
         assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.01), t.name
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01), t.name
+
+
+def test_an_object_beside_the_sheets_edge_does_not_take_in_the_strip_along_it() -> None:
+    """Shadows 40013: a dark striped rounded rect 2 px inside the sheet's shadowed edge took
+    in the strip along the edge, up to the sheet's corner (reported 50 % long and off its
+    centre: missed, and a false positive); a part continued onto the table must reach
+    further beyond the sheet than the edge's own band."""
+    truth, m = _measured(40013, "shadows")
+    rect = next(t for t in truth.objects if t.kind == "rounded_rect" and t.texture == "stripes")
+    ((_, o, _),) = match([rect], m.objects)
+    assert o is not None
+    assert o.length_mm == pytest.approx(rect.visible.length_mm, rel=0.015)
+    assert o.width_mm == pytest.approx(rect.visible.width_mm, rel=0.015)
+    assert len(m.objects) == len([t for t in truth.objects if not t.touches_border])
 
 
 def test_a_spur_of_the_coarse_outline_onto_the_paper_is_not_followed() -> None:

@@ -33,7 +33,10 @@ Method (see the README's "How it works"):
    through the whole penumbra, and a wide piece whose chroma stands out of the noise is not
    paper.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
-   the markers; specks are dropped by a minimum area in mm² on the plane (of the coarse and
+   the markers, with their holes filled where a hole's rim lies on one object only (a
+   paper-coloured patch of an object's texture beside its outline is held off the paper by
+   nothing but the outline's edge band, which the opening that removes thin bands would
+   cut: a bay in the object); specks are dropped by a minimum area in mm² on the plane (of the coarse and
    of the refined outline: the coarse one carries the edge band). Two objects a few pixels
    apart are joined by their edge bands: where the join is a short neck of paper-coloured
    band, they are cut apart.
@@ -128,6 +131,14 @@ NECK_DISTINCT_WIDTH_FRACTION = 0.8
 NECK_DISTINCT_COLOUR_TOL_MULT = 3.0
 NECK_GAP_TOL_MULT = 2.0  # the gap between two objects is darkened by their blur and shadows
 NECK_PAPER_MARGIN_PX = 6  # working px: the paper a part's gap is compared with lies this near
+# A paper-coloured patch of an object's texture beside its outline is a hole in the object,
+# held off the paper only by the outline's edge band, which the opening may cut: holes (a gap
+# of up to 2 px in their rim closed) of at most this fraction of the area inside their
+# object's outer boundary are filled, where their rim lies on one object only (parts under
+# the second fraction of the largest one on it are bits of the rim the opening left)
+HOLE_FILL_FRACTION = 0.25
+HOLE_RIM_OTHER_FRACTION = 0.1
+_HOLE_CLOSE = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 # A light object whose texture is stripes (light_grey 30004: a striped circle), where the light
 # stripes are as bright as the (shadowed) paper, falls apart into parallel strips of its dark
 # stripes. At least this many strips, each this elongated, parallel to within this angle, of
@@ -413,6 +424,50 @@ def _flooded(
     gone = wide & coloured & (in_paper > 0.5)  # mostly paper now
     gone[0] = False
     return np.asarray(np.take(gone, lab0))
+
+
+def _small_holes(obj: np.ndarray) -> list[np.ndarray]:
+    """The outlines (contours on the working copy) of the holes in ``obj`` (uint8 0/1), gaps
+    of a few px in their rims closed, that cover at most ``HOLE_FILL_FRACTION`` of the area
+    inside their object's outer boundary: paper-coloured patches of an object's texture
+    between its outline's band and the texture's own edges. The opening that follows would
+    cut the thin band off and leave each a bay (light_grey 1010: a noise-textured circle read
+    13 % narrow)."""
+    closed = cv2.morphologyEx(obj, cv2.MORPH_CLOSE, _HOLE_CLOSE)
+    cnts, hier = cv2.findContours(closed, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hier is None:
+        return []
+    parent = hier[0][:, 3]
+    return [
+        c
+        for c, p in zip(cnts, parent, strict=True)
+        if p >= 0 and cv2.contourArea(c) <= HOLE_FILL_FRACTION * cv2.contourArea(cnts[p])
+    ]
+
+
+def _fill_holes_within(obj: np.ndarray, holes: list[np.ndarray], min_px: int) -> np.ndarray:
+    """``obj`` with each of the ``holes`` filled whose rim lies on one object only: a patch of
+    paper enclosed by two objects nearly touching (cut apart at their neck) stays. Parts
+    under ``min_px`` pixels or ``HOLE_RIM_OTHER_FRACTION`` of the largest part on the rim
+    are no second object: the bits of a hole's rim that the opening left."""
+    if not holes:
+        return obj
+    h, w = obj.shape
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(obj, connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] >= min_px
+    big[0] = False
+    out = obj.copy()
+    for c in holes:
+        x, y, bw, bh = cv2.boundingRect(c)
+        x0, y0, x1, y1 = max(0, x - 2), max(0, y - 2), min(w, x + bw + 2), min(h, y + bh + 2)
+        fill = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.drawContours(fill, [c], -1, 1, -1, offset=(-x0, -y0))
+        ring = cv2.dilate(fill, np.ones((3, 3), np.uint8)) > fill
+        on_rim = np.unique(lab[y0:y1, x0:x1][ring])
+        area = np.where(big[on_rim], stats[on_rim, cv2.CC_STAT_AREA], 0)
+        if np.count_nonzero(area >= HOLE_RIM_OTHER_FRACTION * area.max()) == 1:
+            out[y0:y1, x0:x1] |= fill
+    return out
 
 
 def _split_at_paper_necks(
@@ -1466,10 +1521,12 @@ def segment_objects(
         cv2.fillPoly(area, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
         sheet &= area
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
+    holes = _small_holes(obj)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
     obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
+    obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -1541,6 +1598,8 @@ def segment_objects(
 
 
 _ACROSS_GROWTH = 2.0  # the part beyond the sheet's edge is at most this times the part on it
+# working px: a part beyond the sheet's edge reaches further than the edge's own band (~3 px)
+_ACROSS_MIN_DEPTH_PX = 4.0
 _ACROSS_SPREAD_FLOOR = 0.02  # log colour: the least spread a colour model is given
 _ACROSS_SHADE = 0.25  # log brightness: the least spread, as shadows darken the table
 _ACROSS_MARGIN = (
@@ -1577,7 +1636,9 @@ def _over_the_sheet_edge(
     spreads of brightness and two chroma differences; the table's from the surroundings
     beyond the edge; brightness weighs little, as shadows darken the table) — unless that
     part would be more than ``_ACROSS_GROWTH`` times the piece, which means the table itself
-    looks like the object; then the piece stays as it is. ``blocked`` marks what is never
+    looks like the object, or reaches no more than ``_ACROSS_MIN_DEPTH_PX`` beyond the sheet,
+    the strip along its edge (shadows 40013: a dark rect beside the sheet's shadowed edge took
+    it in up to the corner, +50 %); then the piece stays as it is. ``blocked`` marks what is never
     an object: the markers, and paper (the sheet's margin outside the searched area).
     """
     outside = ((sheet == 0) & (blocked == 0)).astype(np.uint8)
@@ -1585,6 +1646,9 @@ def _over_the_sheet_edge(
         return obj
     _, lab = cv2.connectedComponents(obj, connectivity=8)
     touching = np.unique(lab[(cv2.dilate(outside, np.ones((3, 3), np.uint8)) > 0) & (obj > 0)])
+    if not (touching > 0).any():
+        return obj
+    depth = cv2.distanceTransform(outside, cv2.DIST_L2, 3)  # px beyond the sheet
     h, w = obj.shape
     out = obj.copy()
     for i in touching[touching > 0]:
@@ -1605,7 +1669,9 @@ def _over_the_sheet_edge(
         like = cv2.morphologyEx(like, cv2.MORPH_OPEN, kernel) > 0
         _, lab2 = cv2.connectedComponents((piece | like).astype(np.uint8), connectivity=8)
         joined = np.isin(lab2, np.unique(lab2[piece])) & like
-        if 0 < joined.sum() <= _ACROSS_GROWTH * piece.sum():
+        if not joined.any() or depth[y0:y1, x0:x1][joined].max() < _ACROSS_MIN_DEPTH_PX:
+            continue  # only the strip along the sheet's edge (its edge band, its shadow)
+        if joined.sum() <= _ACROSS_GROWTH * piece.sum():
             out[y0:y1, x0:x1] |= joined.astype(np.uint8)
     return out
 
