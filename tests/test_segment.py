@@ -187,7 +187,7 @@ def test_a_hole_is_filled_only_inside_one_object() -> None:
     """Left: a disc with a paper patch inside its rim band, the band open by 2 px (the gap
     closes): filled, though the opening left a bit of band on its own. Right: two rects 2 px
     apart, bridged at both ends, around a strip of paper: left as it is. A ring whose hole is
-    most of it stays a ring."""
+    most of it stays a ring, and a small loop the opening removed leaves no blob."""
     obj = np.zeros((140, 330), np.uint8)
     cv2.circle(obj, (60, 70), 50, 1, -1)
     cv2.ellipse(obj, (60, 70), (42, 42), 0, 150, 210, 0, 6)  # a patch inside the 4 px band
@@ -197,8 +197,11 @@ def test_a_hole_is_filled_only_inside_one_object() -> None:
     obj[20:24, 180:182] = obj[116:120, 180:182] = 1
     cv2.circle(obj, (280, 70), 40, 1, -1)
     cv2.circle(obj, (280, 70), 34, 0, -1)
+    cv2.circle(obj, (240, 125), 12, 1, -1)  # a loop of edge band round a patch of paper ...
+    cv2.circle(obj, (240, 125), 5, 0, -1)
     holes = seg._small_holes(obj)
     opened = obj.copy()
+    opened[112:139, 227:254] = 0  # ... which the opening takes whole
     opened[40:100, 8:17] = 0  # the opening cut the band, a sliver of it left on its own
     opened[50:60, 12:15] = 1
     out = seg._fill_holes_within(opened, holes, 20)
@@ -206,6 +209,7 @@ def test_a_hole_is_filled_only_inside_one_object() -> None:
     assert out[70, 18] == 1 and out[84, 21] == 1  # the patch is the disc's
     assert (out[24:116, 180:182] == 0).all()  # the strip between the rects stays paper
     assert out[70, 280] == 0  # the ring's hole too
+    assert len(holes) == 2 and out[125, 240] == 0  # and a hole with no object round it
     assert ((out > 0) == ((opened > 0) | (out > opened))).all()
 
 

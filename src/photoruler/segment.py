@@ -465,7 +465,8 @@ def _fill_holes_within(obj: np.ndarray, holes: list[np.ndarray], min_px: int) ->
         ring = cv2.dilate(fill, np.ones((3, 3), np.uint8)) > fill
         on_rim = np.unique(lab[y0:y1, x0:x1][ring])
         area = np.where(big[on_rim], stats[on_rim, cv2.CC_STAT_AREA], 0)
-        if np.count_nonzero(area >= HOLE_RIM_OTHER_FRACTION * area.max()) == 1:
+        # one object on the rim (none: the opening took the whole rim, a band's loop)
+        if area.max() > 0 and np.count_nonzero(area >= HOLE_RIM_OTHER_FRACTION * area.max()) == 1:
             out[y0:y1, x0:x1] |= fill
     return out
 
