@@ -138,7 +138,8 @@ NECK_PAPER_MARGIN_PX = 6  # working px: the paper a part's gap is compared with 
 # the second fraction of the largest one on it are bits of the rim the opening left)
 HOLE_FILL_FRACTION = 0.25
 HOLE_RIM_OTHER_FRACTION = 0.1
-_HOLE_CLOSE = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+# the object mask's opening (thin bands and spurs go) and the closing of holes' rims before it
+_DISC_5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
 # A light object whose texture is stripes (light_grey 30004: a striped circle), where the light
 # stripes are as bright as the (shadowed) paper, falls apart into parallel strips of its dark
 # stripes. At least this many strips, each this elongated, parallel to within this angle, of
@@ -428,12 +429,12 @@ def _flooded(
 
 def _small_holes(obj: np.ndarray) -> list[np.ndarray]:
     """The outlines (contours on the working copy) of the holes in ``obj`` (uint8 0/1), gaps
-    of a few px in their rims closed, that cover at most ``HOLE_FILL_FRACTION`` of the area
+    of up to 2 px in their rims closed, that cover at most ``HOLE_FILL_FRACTION`` of the area
     inside their object's outer boundary: paper-coloured patches of an object's texture
     between its outline's band and the texture's own edges. The opening that follows would
     cut the thin band off and leave each a bay (light_grey 1010: a noise-textured circle read
     13 % narrow)."""
-    closed = cv2.morphologyEx(obj, cv2.MORPH_CLOSE, _HOLE_CLOSE)
+    closed = cv2.morphologyEx(obj, cv2.MORPH_CLOSE, _DISC_5)
     cnts, hier = cv2.findContours(closed, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     if hier is None:
         return []
@@ -1523,13 +1524,12 @@ def segment_objects(
         sheet &= area
     obj = ((~paper) & (sheet > 0) & (marker_mask == 0)).astype(np.uint8)
     holes = _small_holes(obj)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
-    obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, kernel)
+    obj = cv2.morphologyEx(obj, cv2.MORPH_OPEN, _DISC_5)
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
     if search_polygon_mm is None:
-        obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, kernel)
+        obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, _DISC_5)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
