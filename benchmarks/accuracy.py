@@ -233,15 +233,12 @@ def run(
                 [(o.length_mm, o.width_mm, o.center_px, None) for o in th_objs],
                 time.perf_counter() - t0,
             )
-            if cat == "lens":
+            if cat == "lens":  # without the fit to the sheet's edges; with the true profile
                 cam = _camera_model(truth.camera)
-                t0 = time.perf_counter()
-                _score(
-                    pr_h,
-                    truth,
-                    _reported(_measure(photo, mk, camera=cam, **base)),
-                    time.perf_counter() - t0,
-                )
+                for tally, extra in ((pr_n, {"fit_lens": False}), (pr_h, {"camera": cam})):
+                    t0 = time.perf_counter()
+                    got = _reported(_measure(photo, mk, **extra, **base))
+                    _score(tally, truth, got, time.perf_counter() - t0)
             if cat == "thick":  # a refused photo scores as nothing found, as above
                 # give each reported object the height of the truth object it lies on
                 heights = {
@@ -272,6 +269,7 @@ def run(
             if exif:
                 rows.append(pr_n.row(cat + " (footprint, --object-height, no EXIF)", "photoruler"))
         if cat == "lens":
+            rows.append(pr_n.row(cat + " (--no-lens-fit)", "photoruler"))
             rows.append(pr_h.row(cat + " (--camera profile)", "photoruler"))
         rows.append(th.row(cat, "thesis"))
         for r in rows:

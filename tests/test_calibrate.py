@@ -146,7 +146,9 @@ def test_measuring_with_the_lens_profile_removes_distortion_error():
         distortion=tuple(truth.camera.distortion),
         aspect=float(k[1, 1] / k[0, 0]),
     )
-    plain = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+    plain = photoruler.measure(
+        img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, fit_lens=False
+    )
     fixed = photoruler.measure(img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam)
 
     def err(m):

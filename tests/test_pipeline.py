@@ -173,7 +173,7 @@ def test_stage_seconds_cover_the_measurement():
     image, truth, _ = demo()
     m = _measure(image, truth)
     names = [name for name, _ in m.stage_seconds]
-    assert names == ["markers", "plane", "segment", "measure", "judge"]
+    assert names == ["markers", "lens", "plane", "segment", "measure", "judge"]
     total = sum(sec for _, sec in m.stage_seconds)
     assert all(sec >= 0 for _, sec in m.stage_seconds)
     assert m.seconds is not None and 0.9 * m.seconds <= total <= m.seconds

@@ -113,6 +113,7 @@ def calibrate_charuco(
         focal_px=float(k[0, 0]),
         principal_px=(float(k[0, 2]), float(k[1, 2])),
         focal_source="profile",
+        distortion_source="profile",
         distortion=d,
         name=name,
         aspect=float(k[1, 1] / k[0, 0]),

@@ -12,6 +12,9 @@ DEFAULT_DICTIONARY = "DICT_5X5_50"
 DEFAULT_MARKER_SIZE_MM = 50.0
 DEFAULT_MAX_PIXELS = 150_000_000
 DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
+# 1-sigma of a k1 fitted to the sheet's edges, relative (the one radial term leaves out the
+# lens's higher ones): calibrated on synthesized lens scenes, see photoruler.uncertainty
+LENS_K1_SIGMA_FRACTION = 0.05
 DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs on
 SMALL_MARKER_PX = 60.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
@@ -106,6 +109,9 @@ class MeasureOptions:
     camera: object | None = None  # a CameraModel from a profile (photoruler.types.CameraModel)
     board: str | None = None  # a named layout; None: recognise a known mat automatically
     uncertainty_samples: int = 64
+    # fit the lens's radial distortion to the sheet's straight edges where no camera profile
+    # is given (see photoruler.lens); False: assume an undistorted lens
+    fit_lens: bool = True
     extra: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

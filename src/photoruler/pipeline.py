@@ -9,12 +9,14 @@ import os
 import time
 from collections.abc import Mapping
 from dataclasses import replace
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from . import io as image_io
 from .config import (
+    LENS_K1_SIGMA_FRACTION,
     PARALLAX_REFERENCE_HEIGHT_MM,
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
@@ -23,15 +25,23 @@ from .config import (
     MeasureOptions,
 )
 from .dimensions import measure_objects, with_uncertainty
-from .errors import NO_OBJECT_WARNING, MarkerNotFoundError
+from .errors import NO_OBJECT_WARNING, MarkerNotFoundError, PhotorulerError
 from .geometry import parallax_excess, parallax_growth
 from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
+from .lens import fit_lens
 from .markers import detect_markers, display_name, edge_residual_px, survey
-from .plane import fit_plane
+from .plane import fit_plane, prior_camera
 from .segment import marker_edge_width_px, segment_objects
 from .thickness import estimate_thickness
-from .types import CameraModel, LoadedImage, Measurement, ObjectMeasurement, Plane
+from .types import (
+    CameraModel,
+    LensEstimate,
+    LoadedImage,
+    Measurement,
+    ObjectMeasurement,
+    Plane,
+)
 from .uncertainty import object_uncertainty
 
 
@@ -89,6 +99,18 @@ def measure_image(
     if not detections:
         raise MarkerNotFoundError(_no_marker_message(image, opts))
     clock.lap("markers")
+    camera = opts.camera if isinstance(opts.camera, CameraModel) else None
+    lens = None
+    if camera is None and opts.fit_lens:
+        prior = prior_camera(image.size_px, image.exif)
+        lens = fit_lens(
+            pyramid, detections, focal_px=prior.focal_px, principal_px=prior.principal_px
+        )
+        if lens is not None and lens.significant:
+            camera = replace(
+                prior, distortion=(lens.k1, 0.0, 0.0, 0.0, 0.0), distortion_source="sheet_edges"
+            )
+    clock.lap("lens")
     layout = None
     if opts.board is not None:
         layout = get_layout(opts.board, opts.dictionary)
@@ -101,17 +123,28 @@ def measure_image(
         if ref.edge_residual_px is not None
         else edge_residual_px(pixels, ref.corners_px)[0]
     )
-    camera = opts.camera if isinstance(opts.camera, CameraModel) else None
-    plane = fit_plane(
+    fit = partial(
+        fit_plane,
         detections,
         marker_size_mm=opts.marker_size_mm,
         image_size_px=image.size_px,
         reference_id=opts.marker_id,
         layout=layout,
-        camera=camera,
         exif=image.exif,
         corner_sigma_px=float(np.clip(sigma_px / 3.0, 0.02, 2.0)),
     )
+    plane = fit(camera=camera)
+    # the lens fit's own error: the plane again with k1 one (relative) sigma smaller (or
+    # larger, should that plane be refused)
+    lens_plane = None
+    if lens is not None and camera is not None and camera.distortion_source == "sheet_edges":
+        rel = max(LENS_K1_SIGMA_FRACTION, lens.k1_sigma / max(abs(lens.k1), 1e-12))
+        for k1 in (lens.k1 * (1.0 - rel), lens.k1 * (1.0 + rel)):
+            try:
+                lens_plane = fit(camera=replace(camera, distortion=(k1, *camera.distortion[1:])))
+                break
+            except PhotorulerError:
+                continue
     clock.lap("plane")
     search = None
     if plane.method == "board" and plane.board in MAT_FREE_AREA_MM:
@@ -126,6 +159,13 @@ def measure_image(
     )
     clock.lap("segment")
     objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
+    lens_mm = None
+    if lens_plane is not None:  # each object's length and width moved by that k1 change
+        moved = measure_objects(regions, lens_plane, heights_mm=opts.object_height_mm)
+        lens_mm = {
+            o.id: (abs(o.length_mm - b.length_mm), abs(o.width_mm - b.width_mm))
+            for o, b in zip(objects, moved, strict=True)
+        }
     clock.lap("measure")
     marker_edge_px = (
         marker_edge_width_px(pyramid, plane, working_size_px=opts.working_size_px)
@@ -133,9 +173,11 @@ def measure_image(
         else None
     )
     objects, warnings = _judge(
-        objects, plane, opts=opts, pixels=pixels, marker_edge_px=marker_edge_px
+        objects, plane, opts=opts, pixels=pixels, marker_edge_px=marker_edge_px, lens_mm=lens_mm
     )
     clock.lap("judge")
+    if lens is not None and lens.significant:
+        warnings.insert(0, _lens_warning(lens))
     return Measurement(
         image=image.source,
         image_size_px=image.size_px,
@@ -144,6 +186,16 @@ def measure_image(
         warnings=tuple(warnings),
         seconds=time.perf_counter() - t0,
         stage_seconds=tuple(clock.laps),
+        lens=lens,
+    )
+
+
+def _lens_warning(lens: LensEstimate) -> str:
+    return (
+        f"the lens distorts: the sheet's edges bow up to {lens.bow_px:.0f} px from straight; "
+        f"corrected from them (k1 = {lens.k1:+.3f}, one radial term, taken as good to "
+        f"{100 * LENS_K1_SIGMA_FRACTION:.0f} % in the error bars); a calibration does better: "
+        "photoruler calibrate, then --camera"
     )
 
 
@@ -167,11 +219,13 @@ def _judge(
     opts: MeasureOptions,
     pixels: np.ndarray | None = None,
     marker_edge_px: float | None = None,
+    lens_mm: Mapping[int, tuple[float, float]] | None = None,
 ) -> tuple[list[ObjectMeasurement], list[str]]:
     """Attach uncertainties and flags, and collect the photo's warnings.
 
     ``marker_edge_px``: the markers' edge width (see ``segment.marker_edge_width_px``), the
-    yardstick of a soft outline; None: none is flagged.
+    yardstick of a soft outline; None: none is flagged. ``lens_mm``: per object id, the
+    1-sigma (length, width) of a lens distortion fitted to the photo itself.
     """
     warnings = list(plane.warnings)
     gray = pixels if plane.pose is not None else None  # thickness samples it, BGR or gray
@@ -201,7 +255,11 @@ def _judge(
         stretch = o.softest_edge_px / marker_edge_px if marker_edge_px else 0.0
         part = not soft and stretch > SOFT_STRETCH_RATIO
         sigma = object_uncertainty(
-            o, plane, soft_outline=soft or part, soft_edge_px=o.softest_edge_px if part else None
+            o,
+            plane,
+            soft_outline=soft or part,
+            soft_edge_px=o.softest_edge_px if part else None,
+            lens_mm=lens_mm.get(o.id) if lens_mm else None,
         )
         if soft or part:
             flags.append("soft_outline")

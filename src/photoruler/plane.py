@@ -536,25 +536,51 @@ def estimate_camera(
     if camera is not None:
         cam = camera
     else:
-        f_exif = None
-        if exif is not None and exif.focal_length_35mm:
-            f_exif = exif.focal_length_35mm / _DIAG_35MM * float(np.hypot(w, h))
-            if not (0.3 * max(w, h) < f_exif < 10 * max(w, h)):
-                warnings.append(
-                    f"EXIF focal length {exif.focal_length_35mm:g} mm (35 mm equivalent) is implausible; ignored"
-                )
-                f_exif = None
-        if f_exif is not None:
+        f_exif = _exif_focal_px(image_size_px, exif)
+        if f_exif is not None and not np.isfinite(f_exif) and exif is not None:
+            warnings.append(
+                f"EXIF focal length {exif.focal_length_35mm:g} mm (35 mm equivalent) is "
+                "implausible; ignored"
+            )
+        if f_exif is not None and np.isfinite(f_exif):
             cam = CameraModel(focal_px=f_exif, principal_px=principal, focal_source="exif-35mm")
         else:
             f_h = focal_from_homography(g, principal)
             if f_h is not None and 0.3 * max(w, h) < f_h < 6 * max(w, h):
                 cam = CameraModel(focal_px=f_h, principal_px=principal, focal_source="homography")
             else:
-                f_a = float(np.hypot(w, h)) / 2 / np.tan(np.radians(ASSUMED_DIAGONAL_FOV_DEG / 2))
-                cam = CameraModel(focal_px=f_a, principal_px=principal, focal_source="assumed")
+                cam = _assumed_camera(image_size_px)
     pose = pose_from_homography(g, cam)
     return cam, pose, warnings
+
+
+def _exif_focal_px(image_size_px: tuple[int, int], exif: ExifInfo | None) -> float | None:
+    """The focal length in px from EXIF's 35 mm equivalent; None: none given; NaN: implausible."""
+    if exif is None or not exif.focal_length_35mm:
+        return None
+    w, h = image_size_px
+    f = exif.focal_length_35mm / _DIAG_35MM * float(np.hypot(w, h))
+    return f if 0.3 * max(w, h) < f < 10 * max(w, h) else float("nan")
+
+
+def _assumed_camera(image_size_px: tuple[int, int]) -> CameraModel:
+    w, h = image_size_px
+    f = float(np.hypot(w, h)) / 2 / np.tan(np.radians(ASSUMED_DIAGONAL_FOV_DEG / 2))
+    return CameraModel(
+        focal_px=f, principal_px=((w - 1) / 2.0, (h - 1) / 2.0), focal_source="assumed"
+    )
+
+
+def prior_camera(image_size_px: tuple[int, int], exif: ExifInfo | None) -> CameraModel:
+    """The camera as known before any plane is fitted: EXIF's focal length where it is
+    plausible, else the assumed phone field of view; principal point at the centre."""
+    f = _exif_focal_px(image_size_px, exif)
+    if f is None or not np.isfinite(f):
+        return _assumed_camera(image_size_px)
+    w, h = image_size_px
+    return CameraModel(
+        focal_px=f, principal_px=((w - 1) / 2.0, (h - 1) / 2.0), focal_source="exif-35mm"
+    )
 
 
 def pose_from_homography(g: FloatArray, cam: CameraModel) -> CameraPose | None:

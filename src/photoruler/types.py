@@ -165,6 +165,9 @@ class CameraModel:
     name: str | None = None
     aspect: float = 1.0  # fy / fx
     image_size_px: tuple[int, int] | None = None  # the size it was calibrated at
+    # where ``distortion`` comes from: "profile" (a calibration), "sheet_edges" (fitted to
+    # the photo's own straight sheet edges, see photoruler.lens); None: no distortion
+    distortion_source: str | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.focal_px) and self.focal_px > 0):
@@ -203,6 +206,34 @@ class CameraModel:
         obj = np.concatenate([norm, np.ones((len(norm), 1))], axis=1).reshape(-1, 1, 3)
         out, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), k, np.array(self.distortion))
         return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+
+@dataclass(frozen=True, slots=True)
+class LensEstimate:
+    """Radial distortion fitted to the straight sides of the sheet in one photo.
+
+    ``k1`` is OpenCV's first radial coefficient for the camera matrix of ``focal_px`` and
+    ``principal_px``; the residuals are full-resolution px of the sides' points from their
+    best straight lines, as photographed (``rms_straight_px``, largest ``bow_px``) and with
+    ``k1`` taken off (``rms_fitted_px``). ``significant``: worth applying (see photoruler.lens).
+    """
+
+    k1: float
+    k1_sigma: float
+    focal_px: float
+    principal_px: tuple[float, float]
+    sides: int
+    points: int
+    bow_px: float
+    rms_straight_px: float
+    rms_fitted_px: float
+    significant: bool
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.k1) and np.isfinite(self.k1_sigma) and self.focal_px > 0):
+            raise ConfigError("a lens estimate needs a finite k1 and a positive focal length")
+        if self.sides < 1 or self.points < 1:
+            raise ConfigError("a lens estimate needs at least one side with points")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -382,9 +413,10 @@ class Measurement:
     warnings: tuple[str, ...] = ()
     units: str = "mm"
     seconds: float | None = None
-    # wall seconds of each stage, in order: ("markers", s), ("plane", s), ("segment", s),
-    # ("measure", s), ("judge", s) (thickness, uncertainty, warnings)
+    # wall seconds of each stage, in order: ("markers", s), ("lens", s), ("plane", s),
+    # ("segment", s), ("measure", s), ("judge", s) (thickness, uncertainty, warnings)
     stage_seconds: tuple[tuple[str, float], ...] = ()
+    lens: LensEstimate | None = None  # the sheet's edges' fit, when they showed
 
     @property
     def markers(self) -> tuple[PlaneMarker, ...]:

@@ -1,6 +1,6 @@
 """Stage 5b, uncertainty: 1-sigma error bars of an object's length, width and area.
 
-Three independent parts, added in quadrature:
+Independent parts, added in quadrature:
 * the plane: the homography's covariance (from the marker-corner noise) is propagated to
   the object's measures along its principal axes (sigma points: the outline is re-mapped
   through the homography moved one standard deviation either way along each eigenvector of
@@ -12,7 +12,11 @@ Three independent parts, added in quadrature:
   ``EDGE_SIGMA_FRACTION`` of the outline's measured edge width (at least 0.15 px), scaled
   by the local mm per pixel. The fraction is calibrated: with 0.4, 95 % of the synthesized
   objects' true sizes (seeds 10000+, eight categories, 12 scenes each; not the benchmark's)
-  lie inside the 95 % interval.
+  lie inside the 95 % interval;
+* the lens, when its distortion was fitted to the photo's own sheet edges (see
+  photoruler.lens): the object measured again with ``k1`` smaller by
+  ``config.LENS_K1_SIGMA_FRACTION``, on a plane fitted again to the markers (the pipeline
+  does it and hands the change in length and width in as ``lens_mm``).
 """
 
 from __future__ import annotations
@@ -87,6 +91,7 @@ def object_uncertainty(
     *,
     soft_outline: bool = False,
     soft_edge_px: float | None = None,
+    lens_mm: tuple[float, float] | None = None,
 ) -> Uncertainty:
     """1-sigma uncertainty of ``o``'s length, width and area (see module doc).
 
@@ -94,6 +99,8 @@ def object_uncertainty(
     somewhere on a ramp, not on a step: each side is then located only to the ramp's own
     width (1 sigma), not to a fraction of it; ``soft_edge_px`` is that width where only a
     stretch of the outline is soft (its softest eighth), else the outline's median edge.
+    ``lens_mm``: the 1-sigma (length, width) from a lens distortion fitted to the photo
+    itself (the pipeline measures the object again with k1 one sigma off), in quadrature.
     """
     # part 1: the plane
     sl, sw, sa = _plane_part(o, plane)
@@ -111,8 +118,9 @@ def object_uncertainty(
         source = plane.camera.focal_source if plane.camera is not None else "assumed"
         q = CORRECTION_SIGMA.get(source, CORRECTION_SIGMA["assumed"])
         cl, cw = q * abs(o.height_correction_mm[0]), q * abs(o.height_correction_mm[1])
+    ll, lw = lens_mm if lens_mm is not None else (0.0, 0.0)
     return Uncertainty(
-        length_mm=float(np.sqrt(sl**2 + el**2 + cl**2)),
-        width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2)),
+        length_mm=float(np.sqrt(sl**2 + el**2 + cl**2 + ll**2)),
+        width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2 + lw**2)),
         area_mm2=float(np.hypot(sa, ea)),
     )

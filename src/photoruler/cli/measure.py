@@ -103,6 +103,7 @@ def build_options(
     max_pixels: int,
     object_height: str | None,
     camera: object | None = None,
+    fit_lens: bool = True,
 ) -> MeasureOptions:
     """MeasureOptions from the shared command-line options."""
     size = parse_length_mm(marker_size) if marker_size is not None else None
@@ -125,6 +126,7 @@ def build_options(
         max_pixels=max_pixels,
         object_height_mm=parse_heights(object_height),
         camera=camera,
+        fit_lens=fit_lens,
     )
 
 
@@ -228,6 +230,14 @@ def print_warnings(m: Measurement) -> None:
     default=None,
     help="A camera calibration JSON file.",
 )
+@click.option(
+    "--lens-fit/--no-lens-fit",
+    "lens_fit",
+    default=True,
+    show_default=True,
+    help="Without a camera profile, fit the lens's barrel distortion to the sheet's "
+    'straight edges where they show (the JSON\'s "lens" block says what was found).',
+)
 @batch_options
 def measure(
     images: tuple[str, ...],
@@ -245,6 +255,7 @@ def measure(
     force: bool,
     camera_name: str | None,
     calibration_file: str | None,
+    lens_fit: bool,
     **batch_opts: Any,
 ) -> int | None:
     """Measure the objects in photo(s).
@@ -280,6 +291,7 @@ def measure(
         max_pixels=max_pixels,
         object_height=object_height,
         camera=camera,
+        fit_lens=lens_fit,
     )
     if is_batch(images, batch_opts):
         return run_batch_command(

@@ -97,6 +97,8 @@ def to_dict(m: Measurement) -> dict[str, Any]:
             "principal_px": [_r(p.camera.principal_px[0], 2), _r(p.camera.principal_px[1], 2)],
             "distortion": list(p.camera.distortion),
         }
+        if p.camera.distortion and p.camera.distortion_source:
+            cam["distortion_source"] = p.camera.distortion_source
         if p.camera.name:
             cam["profile"] = p.camera.name
         if p.pose is not None:
@@ -104,6 +106,18 @@ def to_dict(m: Measurement) -> dict[str, Any]:
             cam["tilt_deg"] = _r(p.pose.tilt_deg, 2)
             cam["center_mm"] = [_r(v, 1) for v in p.pose.center_mm]
         doc["camera"] = cam
+    if m.lens is not None:
+        doc["lens"] = {
+            "k1": _r(m.lens.k1, 5),
+            "k1_sigma": _r(m.lens.k1_sigma, 5),
+            "focal_px": _r(m.lens.focal_px, 2),
+            "sides": m.lens.sides,
+            "points": m.lens.points,
+            "bow_px": _r(m.lens.bow_px, 2),
+            "rms_straight_px": _r(m.lens.rms_straight_px, 3),
+            "rms_fitted_px": _r(m.lens.rms_fitted_px, 3),
+            "applied": m.lens.significant,
+        }
     doc["objects"] = [object_dict(o) for o in m.objects]
     doc["warnings"] = list(m.warnings)
     return doc
