@@ -136,7 +136,7 @@ def measure_image(
     plane = fit(camera=camera)
     # the lens fit's own error: the plane again with k1 one (relative) sigma smaller (or
     # larger, should that plane be refused)
-    lens_plane = None
+    lens_plane, rel = None, 0.0
     if lens is not None and camera is not None and camera.distortion_source == "sheet_edges":
         rel = max(LENS_K1_SIGMA_FRACTION, lens.k1_sigma / max(abs(lens.k1), 1e-12))
         for k1 in (lens.k1 * (1.0 - rel), lens.k1 * (1.0 + rel)):
@@ -177,7 +177,7 @@ def measure_image(
     )
     clock.lap("judge")
     if lens is not None and lens.significant:
-        warnings.insert(0, _lens_warning(lens))
+        warnings.insert(0, _lens_warning(lens, rel))
     return Measurement(
         image=image.source,
         image_size_px=image.size_px,
@@ -190,11 +190,11 @@ def measure_image(
     )
 
 
-def _lens_warning(lens: LensEstimate) -> str:
+def _lens_warning(lens: LensEstimate, k1_rel_sigma: float) -> str:
     return (
         f"the lens distorts: the sheet's edges bow up to {lens.bow_px:.0f} px from straight; "
         f"corrected from them (k1 = {lens.k1:+.3f}, one radial term, taken as good to "
-        f"{100 * LENS_K1_SIGMA_FRACTION:.0f} % in the error bars); a calibration does better: "
+        f"{100 * k1_rel_sigma:.0f} % in the error bars); a calibration does better: "
         "photoruler calibrate, then --camera"
     )
 
