@@ -2,6 +2,7 @@
 
     python benchmarks/speed.py                  # 3 synthesized 12 MP JPEG photos, 5 runs each
     python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
+    python benchmarks/speed.py --working-size 512   # the segmentation on a smaller copy
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
 photoruler's own loader (a JPEG straight into BGR by simplejpeg's libjpeg-turbo, EXIF
@@ -25,6 +26,7 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -60,6 +62,12 @@ def main() -> None:
         action="store_true",
         help="tune glibc as a batch worker is (photoruler.batch.keep_freed_memory)",
     )
+    ap.add_argument(
+        "--working-size",
+        type=int,
+        default=None,
+        help="long side (px) of the segmentation's working copy (default: photoruler's own)",
+    )
     args = ap.parse_args()
     if args.keep_freed_memory and not keep_freed_memory():
         ap.error("--keep-freed-memory needs glibc")
@@ -75,6 +83,8 @@ def main() -> None:
         cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 92])
         mk = scene.markers[0]
         opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+        if args.working_size:
+            opts = replace(opts, working_size_px=args.working_size)
         for _ in range(args.runs):
             decode = _timed(lambda p=path: load_image(p))
             got: list[Measurement] = []

@@ -104,19 +104,98 @@ def test_straight_edges_leave_an_undistorted_photo_as_it_was(seed, category):
     assert m.to_dict()["lens"]["applied"] is False
 
 
-def test_no_sheet_edge_no_fit():
-    """lens 1007: the paper fills the frame, no straight line to fit: no estimate (and the
-    marker's stretch still gets the photo refused, as without the fit)."""
-    photo, _, scene = _photo(1007, "lens")
+def test_where_the_paper_fills_the_frame_the_markers_sides_are_the_plumb_lines():
+    """lens 1007: k1 -0.178, the paper fills the frame, so no edge of the sheet shows. The
+    marker's own four sides bow a quarter of a pixel; fitted to them, k1 comes within 12 %,
+    and the photo (refused without the fit: the distortion makes the marker look printed
+    stretched) is measured within 1 %, each truth inside its 95 % interval."""
+    photo, truth, scene = _photo(1007, "lens")
     mk = scene.markers[0]
     prior = prior_camera((photo.pixels.shape[1], photo.pixels.shape[0]), photo.exif)
     dets = detect_markers(Pyramid(photo.pixels), dictionary=mk.dictionary)
-    assert (
-        fit_lens(photo.pixels, dets, focal_px=prior.focal_px, principal_px=prior.principal_px)
-        is None
-    )
+    assert all(len(d.side_points_px) == 4 for d in dets)
+    est = fit_lens(photo.pixels, dets, focal_px=prior.focal_px, principal_px=prior.principal_px)
+    assert est is not None and est.significant and est.source == "marker_edges"
+    k1_true = truth.camera.distortion[0] * (prior.focal_px / truth.camera.K[0][0]) ** 2
+    assert est.k1 == pytest.approx(k1_true, rel=0.12)
+    assert est.rms_fitted_px < 0.5 * est.rms_straight_px
+
+    kw = {"marker_size_mm": mk.size_mm, "dictionary": mk.dictionary}
+    m = photoruler.measure(photo, **kw)
+    errors = _size_errors(m, truth)
+    assert errors and max(errors) < 0.01
+    for t, o, _ in match([t for t in truth.objects if not t.touches_border], m.objects):
+        assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+        assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+    assert "the marker's sides bow" in m.warnings[0] and "15 %" in m.warnings[0]
+    doc = m.to_dict()
+    assert doc["camera"]["distortion_source"] == "marker_edges"
+    assert doc["lens"]["source"] == "marker_edges" and doc["lens"]["applied"] is True
+    jsonschema = pytest.importorskip("jsonschema")
+    from test_cli import SCHEMA
+
+    jsonschema.validate(json.loads(json.dumps(doc)), json.loads(SCHEMA.read_text()))
     with pytest.raises(photoruler.PhotorulerError, match="printed stretched"):
-        photoruler.measure(photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+        photoruler.measure(photo, fit_lens=False, **kw)
+
+
+def test_an_undistorted_photo_filling_the_frame_is_left_as_it_was():
+    """tilt_mid 1001: no distortion, the paper fills the frame. The marker's sides are
+    straight: nothing is applied and every number is what it is without the fit."""
+    photo, _, scene = _photo(1001, "tilt_mid")
+    mk = scene.markers[0]
+    kw = {"marker_size_mm": mk.size_mm, "dictionary": mk.dictionary}
+    m = photoruler.measure(photo, **kw)
+    assert m.lens is None and m.plane.camera is not None and m.plane.camera.distortion == ()
+    plain = photoruler.measure(photo, fit_lens=False, **kw)
+    assert [(o.length_mm, o.width_mm) for o in m.objects] == [
+        (o.length_mm, o.width_mm) for o in plain.objects
+    ]
+
+
+def _square_sides(cam: CameraModel, centre, half: float):  # type: ignore[no-untyped-def]
+    """The four sides of a square (as a marker's edge fit samples them), through ``cam``."""
+    t = np.linspace(0.03, 0.97, 200)[:, None]
+    c = np.asarray(centre, float)
+    corners = c + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    return tuple(
+        cam.distort(corners[k] + t * (corners[(k + 1) % 4] - corners[k])) for k in range(4)
+    )
+
+
+@pytest.mark.parametrize(("k1", "applied"), [(-0.2, True), (-0.05, False), (0.2, False)])
+def test_only_clear_barrel_distortion_is_taken_from_the_markers(k1, applied):
+    """A 150 px marker 400 px off the centre of a 1600 x 1200 frame, bowed by k1: barrel
+    distortion of -0.2 is found (to 1 %) and applied; a mild -0.05 is not (under
+    ``MARKER_K1_MIN``), nor pincushion (real photos' markers fit +0.3: see photoruler.lens)."""
+    from photoruler.types import MarkerDetection
+
+    cam = CameraModel(1300.0, (799.5, 599.5), "exif-35mm", distortion=(k1, 0, 0, 0, 0))
+    sides = _square_sides(cam, (1200.0, 850.0), 75.0)
+    det = MarkerDetection(
+        id=0,
+        dictionary="DICT_5X5_50",
+        corners_px=np.array([s[0] for s in sides]),
+        side_points_px=sides,
+    )
+    blank = np.full((1200, 1600), 255, np.uint8)  # no sheet edge anywhere
+    est = fit_lens(blank, [det], focal_px=1300.0, principal_px=(799.5, 599.5))
+    if applied:
+        assert est is not None and est.source == "marker_edges"
+        assert est.k1 == pytest.approx(k1, rel=0.01)
+    else:
+        assert est is None
+
+
+def test_a_detection_checks_its_side_points():
+    from photoruler.errors import ConfigError
+    from photoruler.types import MarkerDetection
+
+    square = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    with pytest.raises(ConfigError, match="four sides"):
+        MarkerDetection(0, "DICT_5X5_50", square, side_points_px=(square,))
+    with pytest.raises(ConfigError, match="side_points_px"):
+        MarkerDetection(0, "DICT_5X5_50", square, side_points_px=(square,) * 3 + (np.ones(3),))
 
 
 def test_the_cli_can_turn_the_fit_off(tmp_path):

@@ -337,6 +337,11 @@ def test_edge_fit_reads_only_the_converted_window(category: str, monkeypatch) ->
     windowed = mk._refine_ours(case.image, found, case.dictionary, "edges")
     monkeypatch.setattr(mk, "_edges_reach_px", lambda pts, refinement: None)
     whole = mk._refine_ours(case.image, found, case.dictionary, "edges")
-    for (a, method_a, res_a), (b, method_b, res_b) in zip(windowed, whole, strict=True):
+    for (a, method_a, res_a, pts_a), (b, method_b, res_b, pts_b) in zip(
+        windowed, whole, strict=True
+    ):
         assert method_a == method_b and res_a == res_b
         assert (a is None) == (b is None) and (a is None or np.array_equal(a, b))
+        assert len(pts_a) == len(pts_b) and all(
+            np.array_equal(p, q) for p, q in zip(pts_a, pts_b, strict=True)
+        )

@@ -15,6 +15,9 @@ DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
 # 1-sigma of a k1 fitted to the sheet's edges, relative (the one radial term leaves out the
 # lens's higher ones): calibrated on synthesized lens scenes, see photoruler.uncertainty
 LENS_K1_SIGMA_FRACTION = 0.05
+# ... and of one fitted to the markers' own sides (a few short lines near the marker: on the
+# synthesized lens scenes it reads k1 from 11 % low to 4 % high)
+LENS_K1_SIGMA_FRACTION_MARKERS = 0.15
 DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs on
 SMALL_MARKER_PX = 60.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0

@@ -23,6 +23,20 @@ plumb-line calibration does.
    own best line are the residuals). Points far off the fit (an object lying over the
    sheet's edge, a dent) are dropped and the fit repeated.
 
+4. Where fewer than two of the sheet's sides show (the paper fills the frame), the markers'
+   own sides are the plumb lines: the sub-pixel edge points their corners were fitted to
+   (``MarkerDetection.side_points_px``), the ends near the corners left out, fitted as in 3.
+   A few short lines near the marker say less, and more can bend them, so only clear barrel
+   distortion is taken from them: ``k1`` at most ``-MARKER_K1_MIN``, at least
+   ``MARKER_K1_MIN_SIGMAS`` standard errors, the sides at most ``MARKER_STRAIGHTER_RATIO``
+   of their rms deviation once it is off (no estimate is returned otherwise). On the `lens`
+   scenes with no sheet side in view (seeds 1000+, 30000+ and 40000+: 10 of 13, and both at
+   12 MP seeds 10000+) it finds k1 from 11 % low to 4 % high; on the undistorted ones of
+   the eight other categories (480 photos, and 80 at 12 MP) it is never applied, and
+   evaluated on every one of seeds 1000+ (160), never significant. On the
+   real photos the markers' sides fit a pincushion ``k1`` at the bound (+0.3, 11 photos),
+   which is why pincushion is never taken from them.
+
 The result says whether the fit is worth applying (``LensEstimate.significant``): at least
 two sides, ``k1`` at least ``K1_MIN_SIGMAS`` standard errors from zero and inside the range
 where the model does not fold the frame's corners back, and the sides made clearly
@@ -66,6 +80,12 @@ GN_DIFF_STEP = 1e-4
 GN_TOLERANCE = 1e-5  # k1 to this: far below its own error (1e-3 or more)
 STRAIGHTER_RATIO = 0.6
 MIN_SIDES = 2
+# the markers' own sides, where fewer than MIN_SIDES of the sheet's show (see the module doc)
+MARKER_TRIM_FRACTION = 0.15  # of a side's edge points dropped at each end (the corners' blur)
+MARKER_SIDE_MIN_POINTS = 12  # ... and the points a side needs after that
+MARKER_K1_MIN = 0.08  # only barrel distortion, k1 <= -this, is taken from them
+MARKER_K1_MIN_SIGMAS = 10.0
+MARKER_STRAIGHTER_RATIO = 0.9
 
 
 def _copy_halvings(shape: tuple[int, ...]) -> int:
@@ -262,15 +282,34 @@ def fit_lens(
     focal_px: float,
     principal_px: tuple[float, float],
 ) -> LensEstimate | None:
-    """Radial distortion ``k1`` from the sheet's edges; None where no side of it shows.
+    """Radial distortion ``k1`` from the sheet's edges, or where fewer than two of them show,
+    from the markers' own sides; None where neither gives a side to fit.
 
     Args:
         image: the photo (BGR or gray), or its pyramid.
-        detections: the markers found on it (their quiet zones seed the sheet).
+        detections: the markers found on it (their quiet zones seed the sheet; their
+            ``side_points_px`` are the fallback's plumb lines).
         focal_px, principal_px: the camera matrix ``k1`` is relative to (the EXIF focal
             length or an assumed one; the image centre).
     """
     pyr = as_pyramid(image)
+    sheet = _fit_sheet(pyr, detections, focal_px=focal_px, principal_px=principal_px)
+    if sheet is not None and sheet.sides >= MIN_SIDES:
+        return sheet
+    markers = _fit_markers(
+        detections, focal_px=focal_px, principal_px=principal_px, shape=pyr.base.shape
+    )
+    return markers if markers is not None and markers.significant else sheet
+
+
+def _fit_sheet(
+    pyr: Pyramid,
+    detections: Sequence[MarkerDetection],
+    *,
+    focal_px: float,
+    principal_px: tuple[float, float],
+) -> LensEstimate | None:
+    """``k1`` from the sheet's sides (steps 1-3 of the module doc); None: no side shows."""
     halvings = _copy_halvings(pyr.base.shape)
     copy = pyr.level(halvings)
     scale = float(2**halvings)
@@ -312,6 +351,56 @@ def fit_lens(
         and _unfolded(k1, focal_px, principal_px, pyr.base.shape)
         and rms_after <= STRAIGHTER_RATIO * rms_before
     )
+    return _estimate(
+        k1, sigma, focal_px, principal_px, sides, before, after, significant, "sheet_edges"
+    )
+
+
+def _fit_markers(
+    detections: Sequence[MarkerDetection],
+    *,
+    focal_px: float,
+    principal_px: tuple[float, float],
+    shape: tuple[int, ...],
+) -> LensEstimate | None:
+    """``k1`` from the markers' own sides (their edge fit's points, the ends near the
+    corners left out); None: no marker side has enough points."""
+    sides: list[FloatArray] = []
+    for d in detections:
+        for pts in d.side_points_px:
+            trim = int(MARKER_TRIM_FRACTION * len(pts))
+            mid = pts[trim : len(pts) - trim]
+            if len(mid) >= MARKER_SIDE_MIN_POINTS:
+                sides.append(np.asarray(mid, float))
+    if not sides:
+        return None
+    k1, sigma, before, after = _fit_k1(sides, focal_px, principal_px)
+    rms_before = float(np.sqrt(np.mean(before**2)))
+    rms_after = float(np.sqrt(np.mean(after**2)))
+    # barrel only: on the real photos (../shared/data/real, 11 of them) the markers' sides
+    # fit a pincushion k1 at the bound (+0.3), and so do some undistorted synthesized ones
+    significant = (
+        -0.95 * K1_LIMIT < k1 <= -MARKER_K1_MIN
+        and abs(k1) >= MARKER_K1_MIN_SIGMAS * sigma
+        and _unfolded(k1, focal_px, principal_px, shape)
+        and rms_after <= MARKER_STRAIGHTER_RATIO * rms_before
+    )
+    return _estimate(
+        k1, sigma, focal_px, principal_px, sides, before, after, significant, "marker_edges"
+    )
+
+
+def _estimate(
+    k1: float,
+    sigma: float,
+    focal_px: float,
+    principal_px: tuple[float, float],
+    sides: list[FloatArray],
+    before: FloatArray,
+    after: FloatArray,
+    significant: bool,
+    source: str,
+) -> LensEstimate:
     return LensEstimate(
         k1=k1,
         k1_sigma=sigma,
@@ -320,7 +409,8 @@ def fit_lens(
         sides=len(sides),
         points=int(sum(len(s) for s in sides)),
         bow_px=float(np.max(np.abs(before))),
-        rms_straight_px=rms_before,
-        rms_fitted_px=rms_after,
+        rms_straight_px=float(np.sqrt(np.mean(before**2))),
+        rms_fitted_px=float(np.sqrt(np.mean(after**2))),
         significant=significant,
+        source=source,
     )

@@ -223,7 +223,7 @@ def detect_markers(
         found.append((int(i), pts))
     out: list[MarkerDetection] = []
     if ours:
-        for (marker_id, pts), (refined, method, residual) in zip(
+        for (marker_id, pts), (refined, method, residual, side_pts) in zip(
             found, _refine_ours(full, found, dictionary, refinement), strict=True
         ):
             out.append(
@@ -233,6 +233,7 @@ def detect_markers(
                     corners_px=pts if refined is None else refined,
                     refinement=method,
                     edge_residual_px=residual,
+                    side_points_px=side_pts,
                 )
             )
     else:
@@ -280,8 +281,9 @@ def _side_residual_px(fits: list[_Inliers]) -> float | None:
 
 def _refine_ours(
     image: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
-) -> list[tuple[FloatArray | None, str, float | None]]:
-    """Edge-line fit, then (for "model", or small markers) the model fit; and what was used.
+) -> list[tuple[FloatArray | None, str, float | None, tuple[FloatArray, ...]]]:
+    """Edge-line fit, then (for "model", or small markers) the model fit; what was used; and
+    the side points the edge fit last used (full-image px; () where it failed).
 
     The pixel-locking error of the edge points (see ``_fit_sides``) is a property of the
     camera and the photo's sharpness, not of one marker: it is fitted to the edge points of
@@ -299,9 +301,10 @@ def _refine_ours(
     # each fit's plain line fits of its last side points are reused, not refitted
     fitted = [f for f in first if f[0] is not None]
     locking = _pooled_locking([(f[1], f[2]) for f in fitted], fits=[f[3] for f in fitted])
-    out: list[tuple[FloatArray | None, str, float | None]] = []
+    out: list[tuple[FloatArray | None, str, float | None, tuple[FloatArray, ...]]] = []
     for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
         residual = _side_residual_px(fit[3]) if fit[0] is not None else None
+        side_pts = tuple(p + off for p in fit[1]) if fit[0] is not None else ()
         local = pts - off
         edges = fit[0]
         if edges is not None and locking is not None:
@@ -317,9 +320,13 @@ def _refine_ours(
             if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
                 2.0, 0.15 * side
             ):
-                out.append((model + off, "model", residual))
+                out.append((model + off, "model", residual, side_pts))
                 continue
-        out.append((None, "none", None) if edges is None else (edges + off, "edges", residual))
+        out.append(
+            (None, "none", None, side_pts)
+            if edges is None
+            else (edges + off, "edges", residual, side_pts)
+        )
     return out
 
 

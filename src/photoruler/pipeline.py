@@ -17,6 +17,7 @@ import numpy as np
 from . import io as image_io
 from .config import (
     LENS_K1_SIGMA_FRACTION,
+    LENS_K1_SIGMA_FRACTION_MARKERS,
     PARALLAX_REFERENCE_HEIGHT_MM,
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
@@ -108,7 +109,7 @@ def measure_image(
         )
         if lens is not None and lens.significant:
             camera = replace(
-                prior, distortion=(lens.k1, 0.0, 0.0, 0.0, 0.0), distortion_source="sheet_edges"
+                prior, distortion=(lens.k1, 0.0, 0.0, 0.0, 0.0), distortion_source=lens.source
             )
     clock.lap("lens")
     layout = None
@@ -137,8 +138,13 @@ def measure_image(
     # the lens fit's own error: the plane again with k1 one (relative) sigma smaller (or
     # larger, should that plane be refused)
     lens_plane, rel = None, 0.0
-    if lens is not None and camera is not None and camera.distortion_source == "sheet_edges":
-        rel = max(LENS_K1_SIGMA_FRACTION, lens.k1_sigma / max(abs(lens.k1), 1e-12))
+    if lens is not None and lens.significant and camera is not None:
+        floor = (
+            LENS_K1_SIGMA_FRACTION_MARKERS
+            if lens.source == "marker_edges"
+            else LENS_K1_SIGMA_FRACTION
+        )
+        rel = max(floor, lens.k1_sigma / max(abs(lens.k1), 1e-12))
         for k1 in (lens.k1 * (1.0 - rel), lens.k1 * (1.0 + rel)):
             try:
                 lens_plane = fit(camera=replace(camera, distortion=(k1, *camera.distortion[1:])))
@@ -191,11 +197,16 @@ def measure_image(
 
 
 def _lens_warning(lens: LensEstimate, k1_rel_sigma: float) -> str:
+    what = (
+        f"the sheet's edges bow up to {lens.bow_px:.0f} px from straight"
+        if lens.source == "sheet_edges"
+        else f"the marker's sides bow up to {lens.bow_px:.2f} px from straight (no edge of "
+        "the sheet shows)"
+    )
     return (
-        f"the lens distorts: the sheet's edges bow up to {lens.bow_px:.0f} px from straight; "
-        f"corrected from them (k1 = {lens.k1:+.3f}, one radial term, taken as good to "
-        f"{100 * k1_rel_sigma:.0f} % in the error bars); a calibration does better: "
-        "photoruler calibrate, then --camera"
+        f"the lens distorts: {what}; corrected from them (k1 = {lens.k1:+.3f}, one radial "
+        f"term, taken as good to {100 * k1_rel_sigma:.0f} % in the error bars); a "
+        "calibration does better: photoruler calibrate, then --camera"
     )
 
 

@@ -124,9 +124,21 @@ class MarkerDetection:
     # rms distance of the sampled edge points from the fitted sides (corner noise), when
     # the sides were fitted
     edge_residual_px: float | None = None
+    # the sub-pixel edge points (full-image px, in order along each side) the four sides
+    # were fitted to, side k running from corner k to corner k + 1; () where no side fit ran
+    side_points_px: tuple[FloatArray, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
+        if self.side_points_px and len(self.side_points_px) != 4:
+            raise ConfigError(
+                f"side_points_px must hold the four sides' points, got {len(self.side_points_px)}"
+            )
+        object.__setattr__(
+            self,
+            "side_points_px",
+            tuple(as_points(f"side_points_px[{k}]", p) for k, p in enumerate(self.side_points_px)),
+        )
 
     @property
     def side_px(self) -> float:
@@ -165,8 +177,9 @@ class CameraModel:
     name: str | None = None
     aspect: float = 1.0  # fy / fx
     image_size_px: tuple[int, int] | None = None  # the size it was calibrated at
-    # where ``distortion`` comes from: "profile" (a calibration), "sheet_edges" (fitted to
-    # the photo's own straight sheet edges, see photoruler.lens); None: no distortion
+    # where ``distortion`` comes from: "profile" (a calibration), "sheet_edges" or
+    # "marker_edges" (fitted to the photo's own straight sheet or marker edges, see
+    # photoruler.lens); None: no distortion
     distortion_source: str | None = None
 
     def __post_init__(self) -> None:
@@ -210,7 +223,8 @@ class CameraModel:
 
 @dataclass(frozen=True, slots=True)
 class LensEstimate:
-    """Radial distortion fitted to the straight sides of the sheet in one photo.
+    """Radial distortion fitted to straight edges in one photo: the sheet's sides, or where
+    fewer than two of them show, the markers' own.
 
     ``k1`` is OpenCV's first radial coefficient for the camera matrix of ``focal_px`` and
     ``principal_px``; the residuals are full-resolution px of the sides' points from their
@@ -228,8 +242,13 @@ class LensEstimate:
     rms_straight_px: float
     rms_fitted_px: float
     significant: bool
+    # what was straightened: "sheet_edges" (the sheet's sides) or "marker_edges" (the
+    # markers' own sides, where fewer than two of the sheet's show)
+    source: str = "sheet_edges"
 
     def __post_init__(self) -> None:
+        if self.source not in ("sheet_edges", "marker_edges"):
+            raise ConfigError(f"unknown lens estimate source {self.source!r}")
         if not (np.isfinite(self.k1) and np.isfinite(self.k1_sigma) and self.focal_px > 0):
             raise ConfigError("a lens estimate needs a finite k1 and a positive focal length")
         if self.sides < 1 or self.points < 1:

@@ -117,6 +117,7 @@ def to_dict(m: Measurement) -> dict[str, Any]:
             "rms_straight_px": _r(m.lens.rms_straight_px, 3),
             "rms_fitted_px": _r(m.lens.rms_fitted_px, 3),
             "applied": m.lens.significant,
+            "source": m.lens.source,
         }
     doc["objects"] = [object_dict(o) for o in m.objects]
     doc["warnings"] = list(m.warnings)
