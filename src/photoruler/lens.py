@@ -30,7 +30,7 @@ plumb-line calibration does.
    distortion is taken from them: ``k1`` at most ``-MARKER_K1_MIN``, at least
    ``MARKER_K1_MIN_SIGMAS`` standard errors, the sides at most ``MARKER_STRAIGHTER_RATIO``
    of their rms deviation once it is off (no estimate is returned otherwise). On the `lens`
-   scenes with no sheet side in view (seeds 1000+, 30000+ and 40000+: 10 of 13, and both at
+   scenes with no sheet side in view (seeds 1000+, 30000+ and 40000+: 9 of 12, and both at
    12 MP seeds 10000+) it finds k1 from 11 % low to 4 % high; on the undistorted ones of
    the eight other categories (480 photos, and 80 at 12 MP) it is never applied, and
    evaluated on every one of seeds 1000+ (160), never significant. On the
