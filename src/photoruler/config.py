@@ -12,12 +12,12 @@ DEFAULT_DICTIONARY = "DICT_5X5_50"
 DEFAULT_MARKER_SIZE_MM = 50.0
 DEFAULT_MAX_PIXELS = 150_000_000
 DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
-# 1-sigma of a k1 fitted to the sheet's edges, relative (the one radial term leaves out the
-# lens's higher ones): calibrated on synthesized lens scenes, see photoruler.uncertainty
-LENS_K1_SIGMA_FRACTION = 0.05
-# ... and of one fitted to the markers' own sides (a few short lines near the marker: on the
-# synthesized lens scenes it reads k1 from 11 % low to 4 % high)
-LENS_K1_SIGMA_FRACTION_MARKERS = 0.15
+# the least 1-sigma of a k1 fitted to the photo's own straight edges, relative, by what was
+# straightened (LensEstimate.source): the sheet's edges (the one radial term leaves out the
+# lens's higher ones; calibrated on synthesized lens scenes, see photoruler.uncertainty), or
+# the markers' own sides (a few short lines near the marker: on the synthesized lens scenes
+# they read k1 from 11 % low to 4 % high)
+LENS_K1_SIGMA_FRACTION = {"sheet_edges": 0.05, "marker_edges": 0.15}
 DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs on
 SMALL_MARKER_PX = 60.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
@@ -112,8 +112,8 @@ class MeasureOptions:
     camera: object | None = None  # a CameraModel from a profile (photoruler.types.CameraModel)
     board: str | None = None  # a named layout; None: recognise a known mat automatically
     uncertainty_samples: int = 64
-    # fit the lens's radial distortion to the sheet's straight edges where no camera profile
-    # is given (see photoruler.lens); False: assume an undistorted lens
+    # fit the lens's radial distortion to the sheet's straight edges (or the markers' sides)
+    # where no camera profile is given (see photoruler.lens); False: assume an undistorted lens
     fit_lens: bool = True
     extra: Mapping[str, object] = field(default_factory=dict)
 

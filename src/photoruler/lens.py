@@ -53,6 +53,7 @@ real photos of ``../shared/data/real`` (boards filling most of the frame) nothin
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -342,18 +343,15 @@ def _fit_sheet(
     if kept and sum(len(s) for s in kept) < sum(len(s) for s in sides):
         sides = kept
         k1, sigma, before, after = _fit_k1(sides, focal_px, principal_px, start=k1)
-    rms_before = float(np.sqrt(np.mean(before**2)))
-    rms_after = float(np.sqrt(np.mean(after**2)))
+    est = _estimate(k1, sigma, focal_px, principal_px, sides, before, after, "sheet_edges")
     significant = (
         len(sides) >= MIN_SIDES
         and abs(k1) >= K1_MIN_SIGMAS * sigma
         and abs(k1) < 0.95 * K1_LIMIT
         and _unfolded(k1, focal_px, principal_px, pyr.base.shape)
-        and rms_after <= STRAIGHTER_RATIO * rms_before
+        and est.rms_fitted_px <= STRAIGHTER_RATIO * est.rms_straight_px
     )
-    return _estimate(
-        k1, sigma, focal_px, principal_px, sides, before, after, significant, "sheet_edges"
-    )
+    return replace(est, significant=significant)
 
 
 def _fit_markers(
@@ -375,19 +373,16 @@ def _fit_markers(
     if not sides:
         return None
     k1, sigma, before, after = _fit_k1(sides, focal_px, principal_px)
-    rms_before = float(np.sqrt(np.mean(before**2)))
-    rms_after = float(np.sqrt(np.mean(after**2)))
+    est = _estimate(k1, sigma, focal_px, principal_px, sides, before, after, "marker_edges")
     # barrel only: on the real photos (../shared/data/real, 11 of them) the markers' sides
     # fit a pincushion k1 at the bound (+0.3), and so do some undistorted synthesized ones
     significant = (
         -0.95 * K1_LIMIT < k1 <= -MARKER_K1_MIN
         and abs(k1) >= MARKER_K1_MIN_SIGMAS * sigma
         and _unfolded(k1, focal_px, principal_px, shape)
-        and rms_after <= MARKER_STRAIGHTER_RATIO * rms_before
+        and est.rms_fitted_px <= MARKER_STRAIGHTER_RATIO * est.rms_straight_px
     )
-    return _estimate(
-        k1, sigma, focal_px, principal_px, sides, before, after, significant, "marker_edges"
-    )
+    return replace(est, significant=significant)
 
 
 def _estimate(
@@ -398,9 +393,9 @@ def _estimate(
     sides: list[FloatArray],
     before: FloatArray,
     after: FloatArray,
-    significant: bool,
     source: str,
 ) -> LensEstimate:
+    """The estimate (not yet judged worth applying) from a fit's residuals."""
     return LensEstimate(
         k1=k1,
         k1_sigma=sigma,
@@ -411,6 +406,6 @@ def _estimate(
         bow_px=float(np.max(np.abs(before))),
         rms_straight_px=float(np.sqrt(np.mean(before**2))),
         rms_fitted_px=float(np.sqrt(np.mean(after**2))),
-        significant=significant,
+        significant=False,
         source=source,
     )

@@ -17,7 +17,6 @@ import numpy as np
 from . import io as image_io
 from .config import (
     LENS_K1_SIGMA_FRACTION,
-    LENS_K1_SIGMA_FRACTION_MARKERS,
     PARALLAX_REFERENCE_HEIGHT_MM,
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
@@ -139,12 +138,7 @@ def measure_image(
     # larger, should that plane be refused)
     lens_plane, rel = None, 0.0
     if lens is not None and lens.significant and camera is not None:
-        floor = (
-            LENS_K1_SIGMA_FRACTION_MARKERS
-            if lens.source == "marker_edges"
-            else LENS_K1_SIGMA_FRACTION
-        )
-        rel = max(floor, lens.k1_sigma / max(abs(lens.k1), 1e-12))
+        rel = max(LENS_K1_SIGMA_FRACTION[lens.source], lens.k1_sigma / max(abs(lens.k1), 1e-12))
         for k1 in (lens.k1 * (1.0 - rel), lens.k1 * (1.0 + rel)):
             try:
                 lens_plane = fit(camera=replace(camera, distortion=(k1, *camera.distortion[1:])))

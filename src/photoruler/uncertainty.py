@@ -13,9 +13,10 @@ Independent parts, added in quadrature:
   by the local mm per pixel. The fraction is calibrated: with 0.4, 95 % of the synthesized
   objects' true sizes (seeds 10000+, eight categories, 12 scenes each; not the benchmark's)
   lie inside the 95 % interval;
-* the lens, when its distortion was fitted to the photo's own sheet edges (see
-  photoruler.lens): the object measured again with ``k1`` smaller by
-  ``config.LENS_K1_SIGMA_FRACTION``, on a plane fitted again to the markers (the pipeline
+* the lens, when its distortion was fitted to the photo's own sheet edges or marker sides
+  (see photoruler.lens): the object measured again with ``k1`` smaller by its relative
+  sigma (at least ``config.LENS_K1_SIGMA_FRACTION`` of its source), on a plane fitted again
+  to the markers (the pipeline
   does it and hands the change in length and width in as ``lens_mm``).
 """
 

@@ -236,7 +236,8 @@ def print_warnings(m: Measurement) -> None:
     default=True,
     show_default=True,
     help="Without a camera profile, fit the lens's barrel distortion to the sheet's "
-    'straight edges where they show (the JSON\'s "lens" block says what was found).',
+    "straight edges where they show, else to the markers' sides "
+    '(the JSON\'s "lens" block says what was found).',
 )
 @batch_options
 def measure(
