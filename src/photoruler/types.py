@@ -435,7 +435,7 @@ class Measurement:
     # wall seconds of each stage, in order: ("markers", s), ("lens", s), ("plane", s),
     # ("segment", s), ("measure", s), ("judge", s) (thickness, uncertainty, warnings)
     stage_seconds: tuple[tuple[str, float], ...] = ()
-    lens: LensEstimate | None = None  # the sheet's edges' fit, when they showed
+    lens: LensEstimate | None = None  # the lens fit (sheet edges, or applied marker sides)
 
     @property
     def markers(self) -> tuple[PlaneMarker, ...]:
