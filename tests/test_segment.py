@@ -63,6 +63,30 @@ def test_a_short_gap_on_a_step_is_bridged_and_one_in_plain_paper_is_not() -> Non
     assert not (plain[20, 30:40] > 0).any()
 
 
+def test_a_chain_ending_short_of_another_across_a_step_is_joined_to_it() -> None:
+    """An outline's chain (two px thick at its end, as Canny leaves them) stops 4 px short of
+    a print's closed outline, which has no loose end facing it: joined where the gap lies on a
+    step, not across plain paper, and never back onto its own chain."""
+    edges = np.zeros((60, 60), np.uint8)
+    cv2.rectangle(edges, (20, 10), (45, 25), 255, 1)  # the print's closed chain
+    edges[30:55, 30] = 255  # the outline, running up towards the print's lower side
+    edges[30, 31] = 255  # its end two px thick
+    on_step = np.zeros(edges.shape, bool)
+    on_step[24:32, 29:33] = True
+    joined = edges.copy()
+    assert seg._link_ends(joined, on_step, seg.LINK_GAP_PX) == 1
+    assert (joined[26:30, 29:33] > 0).any(axis=1).all()  # across the gap, on the step
+    n, _ = cv2.connectedComponents(joined, connectivity=8)
+    assert n == 2  # one chain now (and the background)
+    plain = edges.copy()
+    assert seg._link_ends(plain, np.zeros(edges.shape, bool), seg.LINK_GAP_PX) == 0
+    assert (plain == edges).all()
+    # the end of a lone chain (its own pixels behind it, steps all round) links to nothing
+    lone = np.zeros((60, 60), np.uint8)
+    lone[10:50, 30] = 255
+    assert seg._link_ends(lone, np.ones(lone.shape, bool), seg.LINK_GAP_PX) == 0
+
+
 def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
     image, truth, scene = rendered(seed, category)
     mk = scene.markers[0]
@@ -89,6 +113,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (40016, "tilt_mid"),  # a light circle whose noise blobs cut its inside: missed whole
         (30000, "tilt_steep"),  # a light blob of a circle's texture read as a neck: cut in two
         (30015, "shadows"),  # the sheet's hull cut a circle where the paper's corner lies dark
+        (60011, "flat"),  # a light circle's outline open under its print: only the print read
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:
@@ -531,14 +556,16 @@ def test_a_light_object_deep_in_its_own_shadow_is_found_by_its_hue(seed: int, na
     its edge blurred (no step, not even a faint one), was missed; its hue differs from the
     paper's, a shadow's does not. The circle's edge, blurred over a few px, refines to within
     2 % (the other objects within 1.5 %); the rect's, on a very noisy photo, does not, and its
-    coarse outline is flagged soft, its 95 % interval holding the truth."""
+    coarse outline is flagged soft, its 95 % interval holding the truth (so does that of any
+    other object flagged soft on that photo: its mid-grey rect, 8 mm wide, reads 0.9-1.7 %
+    wide as its noisy outline wobbles)."""
     truth, m = _measured(seed, "shadows")
     objs = [t for t in truth.objects if not t.touches_border]
     assert len(m.objects) == len(objs)
     for t, o, dist in match(objs, m.objects):
         assert o is not None and o.sigma_mm is not None, t.name
         assert dist < 0.3 * t.visible.width_mm * t.px_per_mm, t.name
-        if t.name == name and seed == 1010:
+        if seed == 1010 and (t.name == name or "soft_outline" in o.flags):
             assert "soft_outline" in o.flags
             assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
             assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm

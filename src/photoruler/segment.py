@@ -74,6 +74,7 @@ _PROFILE_INTERP = cv2.INTER_LINEAR
 _GAP = 5  # px: edge gaps this wide are closed before the regions are labelled
 LINK_GAP_PX = 14.0  # working px: loose chain ends this close may be joined by a line
 LINK_MIN_STEP_FRACTION = 0.9  # of the points on such a line that must lie on a sharp step
+LINK_CHAIN_GAP_PX = 8.0  # working px: a loose end this close ahead of another chain may join it
 _NEAR = 4  # points: a corner within this many points keeps its shape (no shrink correction)
 _FAR = 10  # points: straight stretches this far from any corner are smoothed harder
 STRONG_SMOOTH_MIN_RADIUS_WORKING_PX = 24.0  # ... where no turn is tighter (full at 2x this)
@@ -209,6 +210,15 @@ _CHROMA_BASIS = np.array(
     dtype=np.float32,
 )
 _RING = np.ones((3, 3), np.uint8)  # a pixel all round
+# the 8 neighbours as bits, clockwise from the top left (filter2D correlates: no flip), and
+# per 8-bit code whether the set bits are one contiguous arc of 1 to 3 positions (a chain end)
+_RING_BITS = np.array([[1, 2, 4], [128, 0, 8], [64, 32, 16]], np.float32)
+_END_CODES = np.array(
+    [
+        any(code == sum(1 << ((s + k) % 8) for k in range(n)) for s in range(8) for n in (1, 2, 3))
+        for code in range(256)
+    ]
+)
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -1147,18 +1157,20 @@ def _link_ends(
     Only ends inside ``where`` (if given) are looked at. Returns the number of links drawn.
     """
     on = (edges > 0).astype(np.uint8)
-    nb = cv2.filter2D(on, cv2.CV_16S, np.ones((3, 3), np.float32), borderType=cv2.BORDER_CONSTANT)
-    loose = (on > 0) & (nb == 2)  # the pixel and exactly one neighbour
+    # an end: its neighbours one contiguous arc of at most 3 of the 8 around it (a chain
+    # two px thick at its end has two neighbours side by side)
+    code = cv2.filter2D(on, cv2.CV_16S, _RING_BITS, borderType=cv2.BORDER_CONSTANT)
+    loose = (on > 0) & np.take(_END_CODES, code.astype(np.intp) & 255)
     if where is not None:
         loose &= where
     ys, xs = _nonzero_yx(loose)
-    if len(xs) < 2:
+    if len(xs) == 0:
         return 0
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
-    pairs = _close_pairs(pts, max_gap_px)
-    if len(pairs) == 0:
-        return 0
     near_step = cv2.dilate(step.view(np.uint8), np.ones((3, 3), np.uint8))  # within a pixel
+    pairs = _close_pairs(pts, max_gap_px) if len(xs) >= 2 else np.zeros((0, 2), np.intp)
+    if len(pairs) == 0:
+        return _link_ends_to_chains(edges, on, pts, np.zeros(len(pts), bool), near_step)
     mid = np.round(0.5 * (pts[pairs[:, 0]] + pts[pairs[:, 1]])).astype(int)
     pairs = pairs[near_step[mid[:, 1], mid[:, 0]] > 0]  # a quick look at the middle first
     p0, p1 = pts[pairs[:, 0]], pts[pairs[:, 1]]
@@ -1168,7 +1180,7 @@ def _link_ends(
     on_step = near_step[li[..., 1], li[..., 0]].mean(axis=1) >= LINK_MIN_STEP_FRACTION
     pairs = pairs[on_step]
     if len(pairs) == 0:
-        return 0
+        return _link_ends_to_chains(edges, on, pts, np.zeros(len(pts), bool), near_step)
     d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
     # greedily, shortest first (ties in the order of the ends): each end joins one partner,
     # its nearest still free
@@ -1182,7 +1194,77 @@ def _link_ends(
     if keep:
         segs = np.stack([pts[pairs[keep, 0]], pts[pairs[keep, 1]]], axis=1).astype(np.int32)
         cv2.polylines(edges, list(segs), False, 255, 1)
-    return len(keep)
+    return len(keep) + _link_ends_to_chains(edges, on, pts, used, near_step)
+
+
+def _link_ends_to_chains(
+    edges: np.ndarray, on: np.ndarray, ends: FloatArray, used: np.ndarray, near_step: np.ndarray
+) -> int:
+    """Join each loose end not yet linked (``used`` False) to the nearest edge pixel ahead of
+    it, within ``LINK_CHAIN_GAP_PX``, across a gap that lies on a step (in place; ``on``: the
+    edges before any link, as 0/1). Returns the number of links drawn.
+
+    Where print meets an outline at a slant, the outline's chain ends short of the print's
+    edge and the print's closed chain has no loose end facing it (``flat`` 60011: a light
+    circle's outline open for 4 px under its print, the paper flooding the circle, only the
+    print measured, -74 %). Ahead: within 45 degrees of the chain's direction at its end (from
+    the edge pixels around it), so that the end's own chain is not a target.
+    """
+    idx = np.flatnonzero(~used)
+    if len(idx) == 0:
+        return 0
+    h, w = on.shape
+    r = int(np.ceil(LINK_CHAIN_GAP_PX))
+    p = ends[idx].astype(np.intp)
+    # the chain's direction at its end: from the centroid of the edge pixels within 2 px
+    oy, ox = np.mgrid[-2:3, -2:3]
+    wy = np.clip(p[:, 1, None] + oy.ravel()[None, :], 0, h - 1)
+    wx = np.clip(p[:, 0, None] + ox.ravel()[None, :], 0, w - 1)
+    wgt = on[wy, wx].astype(np.float64)
+    cnt = np.maximum(wgt.sum(axis=1) - 1.0, 1.0)  # the end itself sits at offset (0, 0)
+    back = np.stack([(wgt * ox.ravel()).sum(axis=1), (wgt * oy.ravel()).sum(axis=1)], axis=1)
+    fwd = -back / cnt[:, None]
+    norm = np.linalg.norm(fwd, axis=1)
+    ok = norm > 0.3
+    if not ok.any():
+        return 0
+    idx, p, fwd = idx[ok], p[ok], fwd[ok] / norm[ok, None]
+    # candidate targets: edge pixels in a disc ahead of each end
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    dist = np.hypot(dx, dy).ravel()
+    disc = (dist >= 2.0) & (dist <= LINK_CHAIN_GAP_PX)
+    dx, dy, dist = dx.ravel()[disc], dy.ravel()[disc], dist[disc]
+    ahead = (fwd[:, 0, None] * dx[None, :] + fwd[:, 1, None] * dy[None, :]) >= np.cos(
+        np.radians(45.0)
+    ) * dist[None, :]
+    tx = p[:, 0, None] + dx[None, :]
+    ty = p[:, 1, None] + dy[None, :]
+    inside = (tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)
+    cand = ahead & inside
+    cand[cand] = on[ty[cand], tx[cand]] > 0
+    e_i, c_i = np.nonzero(cand)
+    if len(e_i) == 0:
+        return 0
+    # the line across the gap must lie on a step
+    t = np.linspace(0.0, 1.0, r + 1, dtype=np.float64)
+    lx = np.rint(p[e_i, 0, None] + t[None, :] * dx[c_i, None]).astype(np.intp)
+    ly = np.rint(p[e_i, 1, None] + t[None, :] * dy[c_i, None]).astype(np.intp)
+    good = near_step[ly, lx].mean(axis=1) >= LINK_MIN_STEP_FRACTION
+    e_i, c_i = e_i[good], c_i[good]
+    if len(e_i) == 0:
+        return 0
+    # each end its nearest target
+    order = np.lexsort((dist[c_i], e_i))
+    e_i, c_i = e_i[order], c_i[order]
+    first = np.ones(len(e_i), bool)
+    first[1:] = e_i[1:] != e_i[:-1]
+    e_i, c_i = e_i[first], c_i[first]
+    segs = np.stack(
+        [p[e_i], np.stack([p[e_i, 0] + dx[c_i], p[e_i, 1] + dy[c_i]], axis=1)], axis=1
+    ).astype(np.int32)
+    cv2.polylines(edges, list(segs), False, 255, 1)
+    used[idx[e_i]] = True
+    return len(e_i)
 
 
 def _close_pairs(pts: FloatArray, radius: float) -> np.ndarray:
