@@ -87,6 +87,29 @@ def test_a_chain_ending_short_of_another_across_a_step_is_joined_to_it() -> None
     assert seg._link_ends(lone, np.ones(lone.shape, bool), seg.LINK_GAP_PX) == 0
 
 
+def test_a_blob_of_the_paper_held_off_it_by_an_edge_nearly_all_round_is_an_object() -> None:
+    """Two blobs 10 % darker than the paper model, both inside the paper's region: one
+    enclosed by an outline's edge band but for a 3 px gap (the paper leaked in), one a
+    shadow with no edge round it. Only the first is an object; nor is one whose band is
+    open over a quarter of its rim."""
+    h, w = 120, 260
+    diff = np.zeros((h, w, 3), np.float32)
+    yy, xx = np.mgrid[:h, :w]
+    obj = (xx - 60) ** 2 + (yy - 60) ** 2 <= 30**2
+    shadow = (xx - 190) ** 2 + (yy - 60) ** 2 <= 30**2
+    diff[obj | shadow] = -0.1
+    band = np.zeros((h, w), np.uint8)
+    cv2.circle(band, (60, 60), 32, 255, 3)
+    band[58:61, 88:96] = 0  # the gap
+    paper = np.ones((h, w), bool)
+    boxes = np.array([[0, 0, w, h]])
+    got = seg._leaked_objects(paper, band, diff, 0.065, 50, 5.0, boxes)
+    assert got[obj].mean() > 0.99 and not got[shadow].any() and not got[~obj].any()
+    band[:, 60:] = 0  # open over half its rim
+    got = seg._leaked_objects(paper, band, diff, 0.065, 50, 5.0, boxes)
+    assert not got.any()
+
+
 def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
     image, truth, scene = rendered(seed, category)
     mk = scene.markers[0]
@@ -114,6 +137,7 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (30000, "tilt_steep"),  # a light blob of a circle's texture read as a neck: cut in two
         (30015, "shadows"),  # the sheet's hull cut a circle where the paper's corner lies dark
         (60011, "flat"),  # a light circle's outline open under its print: only the print read
+        (60009, "light_grey"),  # text over a light polygon's edge left no loose end: the same
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:

@@ -181,6 +181,10 @@ HULL_BRIDGE_OVERLAP_PX = 3  # hull samples (~px) of covered outline a bridge tak
 # whole, as the object's own texture may cut its inside into regions too narrow to count
 # alone (tilt_mid 40016: a light circle's noise blobs)
 HULL_WHOLE_MIN_COVER = 0.9
+# A blob of the paper that is not paper-coloured, held off the paper by an edge along this
+# fraction of its rim or more, is an object the paper flooded through a short gap (see
+# _leaked_objects); a shadow's rim is its soft penumbra
+LEAK_MIN_RIM_ON_EDGE = 0.9
 # of the hull's inside (and of a region it cuts out) that must have been paper: objects found
 # already are left as they are
 FAINT_MIN_OLD_PAPER = 0.5
@@ -769,6 +773,61 @@ def _odd_boxes(paper: np.ndarray, diff: np.ndarray, tol: float, min_px: int) -> 
             boxes[max(0, y0 - pad) : y0 + bh + pad, max(0, x0 - pad) : x0 + bw + pad] = 1
     _, _, st, _ = cv2.connectedComponentsWithStats(boxes, connectivity=4)
     return np.asarray(4 * st[1:, :4])
+
+
+def _leaked_objects(
+    paper: np.ndarray,
+    band: np.ndarray,
+    diff: np.ndarray,
+    tol: float,
+    min_px: int,
+    wide_half_px: float,
+    boxes: np.ndarray,
+) -> np.ndarray:
+    """Mask of the objects the paper flooded through a short gap in their outline: in the
+    ``boxes`` of ``_odd_boxes``, the blobs of paper pixels that are not paper-coloured, wide
+    (a disc of radius ``wide_half_px`` fits), clear of the box's border, whose rim lies on the
+    edge ``band`` at ``LEAK_MIN_RIM_ON_EDGE`` of its pixels or more.
+
+    Where print or a texture stripe crosses an object's outline, the outline between the
+    strokes loses to their stronger edges and may stay open where no loose end faces the gap
+    (``light_grey`` 60009: a light polygon with text over its edge, only the print measured,
+    -63 %). The object is then a blob of its own colour inside the paper, held off it by its
+    outline's edge nearly all round. A shadow in the paper is such a blob too, but its rim is
+    its soft penumbra, no edge, but for the side along the object that casts it.
+    """
+    out = np.zeros(paper.shape, bool)
+    for x0, y0, bw, bh in boxes:
+        sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
+        odd = (paper[sl] & ~_within_all(diff[sl], tol)).view(np.uint8)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(odd, connectivity=8)
+        if n < 2:
+            continue
+        hh, ww = odd.shape
+        depth = cv2.distanceTransform(odd, cv2.DIST_L2, 3)
+        deepest = np.zeros(n)
+        np.maximum.at(deepest, lab.ravel(), depth.ravel())
+        x, y, sw, sh, area = st.T
+        keep = (
+            (area >= min_px)
+            & (deepest > wide_half_px)
+            & (x > 0)
+            & (y > 0)
+            & (x + sw < ww)
+            & (y + sh < hh)
+        )
+        keep[0] = False
+        if not keep.any():
+            continue
+        # the rim: the pixels a pixel off each blob, by its label
+        near = cv2.dilate(lab.astype(np.float32), _RING).astype(np.int32)
+        rim = (odd == 0) & (near > 0)
+        on_band = np.bincount(near[rim], weights=band[sl][rim] > 0, minlength=n)
+        total = np.bincount(near[rim], minlength=n)
+        keep &= on_band >= LEAK_MIN_RIM_ON_EDGE * np.maximum(total, 1)
+        if keep.any():
+            out[sl] |= np.take(keep, lab)
+    return out
 
 
 def _faint_objects(
@@ -1586,6 +1645,8 @@ def segment_objects(
     # objects the paper flooded through the gaps in their faint outlines
     min_piece_px = int(min_area_mm2 / (plane.mm_per_px * f) ** 2)
     boxes = _odd_boxes(paper, diff, tol, min_piece_px)
+    # and those it flooded through a short gap in an outline that is a step all round else
+    paper &= ~_leaked_objects(paper, band, diff, tol, min_piece_px, band_half_px, boxes)
     faint = _faint_objects(
         _Planes(edges, excess, gx, gy, mag, paper, diff),
         tol,
