@@ -221,7 +221,8 @@ _END_CODES = np.array(
     [
         any(code == sum(1 << ((s + k) % 8) for k in range(n)) for s in range(8) for n in (1, 2, 3))
         for code in range(256)
-    ]
+    ],
+    np.uint8,
 )
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
@@ -801,32 +802,20 @@ def _leaked_objects(
         sl = np.s_[y0 : y0 + bh, x0 : x0 + bw]
         odd = (paper[sl] & ~_within_all(diff[sl], tol)).view(np.uint8)
         n, lab, st, _ = cv2.connectedComponentsWithStats(odd, connectivity=8)
-        if n < 2:
-            continue
         hh, ww = odd.shape
-        depth = cv2.distanceTransform(odd, cv2.DIST_L2, 3)
-        deepest = np.zeros(n)
-        np.maximum.at(deepest, lab.ravel(), depth.ravel())
-        x, y, sw, sh, area = st.T
-        keep = (
-            (area >= min_px)
-            & (deepest > wide_half_px)
-            & (x > 0)
-            & (y > 0)
-            & (x + sw < ww)
-            & (y + sh < hh)
-        )
-        keep[0] = False
-        if not keep.any():
-            continue
-        # the rim: the pixels a pixel off each blob, by its label
-        near = cv2.dilate(lab.astype(np.float32), _RING).astype(np.int32)
-        rim = (odd == 0) & (near > 0)
-        on_band = np.bincount(near[rim], weights=band[sl][rim] > 0, minlength=n)
-        total = np.bincount(near[rim], minlength=n)
-        keep &= on_band >= LEAK_MIN_RIM_ON_EDGE * np.maximum(total, 1)
-        if keep.any():
-            out[sl] |= np.take(keep, lab)
+        for i in range(1, n):
+            x, y, sw, sh, area = (int(v) for v in st[i])
+            if area < min_px or x == 0 or y == 0 or x + sw == ww or y + sh == hh:
+                continue
+            # the blob in its box, a pixel all round: wide, and its rim on the edge band
+            crop = np.s_[y - 1 : y + sh + 1, x - 1 : x + sw + 1]
+            blob = (lab[crop] == i).view(np.uint8)
+            if float(cv2.distanceTransform(blob, cv2.DIST_L2, 3).max()) <= wide_half_px:
+                continue
+            rim = (cv2.dilate(blob, _RING) > 0) & (blob == 0)
+            on_band = np.count_nonzero(band[sl][crop][rim])
+            if on_band >= LEAK_MIN_RIM_ON_EDGE * max(int(np.count_nonzero(rim)), 1):
+                out[sl][crop] |= blob > 0
     return out
 
 
@@ -1218,8 +1207,8 @@ def _link_ends(
     on = (edges > 0).astype(np.uint8)
     # an end: its neighbours one contiguous arc of at most 3 of the 8 around it (a chain
     # two px thick at its end has two neighbours side by side)
-    code = cv2.filter2D(on, cv2.CV_16S, _RING_BITS, borderType=cv2.BORDER_CONSTANT)
-    loose = (on > 0) & np.take(_END_CODES, code.astype(np.intp) & 255)
+    code = cv2.filter2D(on, cv2.CV_8U, _RING_BITS, borderType=cv2.BORDER_CONSTANT)  # <= 255
+    loose = cv2.LUT(code, _END_CODES).view(bool) & (on > 0)
     if where is not None:
         loose &= where
     ys, xs = _nonzero_yx(loose)
