@@ -72,3 +72,35 @@ def test_footprint_outline_refuses_a_height_above_the_camera() -> None:
     sq = _dense(np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float), 0.5)
     with pytest.raises(ConfigError, match="not below the camera"):
         footprint_outline(sq, np.array([0.0, 0.0, 100.0]), 150.0, tolerance_mm=0.01)
+
+
+def test_a_box_whose_outline_fits_two_rectangles_is_flagged_and_its_interval_holds_both() -> None:
+    """thick 1003: a box seen at 44 degrees, its hexagonal outline 53.5 x 46.3 mm by its
+    min-area rectangle; the measured outline's minimum is the rival one, 68.9 x 35.1 (2.6 %
+    less area on it). Flagged, warned, and the truth inside the 95 % intervals; the JSON
+    carries the rival."""
+    import photoruler
+    from conftest import match, rendered
+    from photoruler.report.json_report import object_dict
+    from photoruler.synth import phone_exif
+    from photoruler.types import LoadedImage
+
+    image, truth, scene = rendered(1003, "thick")
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=image, exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+    )
+    ((t, o, _),) = [p for p in match(truth.objects, m.objects) if p[0].name == "black_rect"]
+    assert o is not None and o.sigma_mm is not None and o.rival_rect_mm is not None
+    assert "ambiguous_rectangle" in o.flags
+    assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+    assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+    ls = sorted([o.length_mm, o.rival_rect_mm[0]])
+    assert ls[0] == pytest.approx(t.visible.length_mm, rel=0.01)  # one of the two is right
+    assert any(f"object {o.id} fits two rectangles" in w for w in m.warnings)
+    assert object_dict(o)["rival_rect_mm"] == pytest.approx(list(o.rival_rect_mm), abs=1e-3)
+    # the other object, a rounded rect, is no hexagon
+    others = [p[1] for p in match(truth.objects, m.objects) if p[0].name != "black_rect"]
+    assert all(p is not None and p.rival_rect_mm is None for p in others)

@@ -12,7 +12,9 @@ from photoruler.geometry import (
     polygon_area,
     project_from_height,
     raise_to_plane,
+    rect_along,
     rect_corners,
+    rival_rect,
 )
 from photoruler.types import apply_homography
 
@@ -110,3 +112,48 @@ def test_height_projection_round_trip_and_growth():
     # straight above the object: the top face is magnified by H / (H - h)
     g = parallax_growth(sq, np.array([0.0, 0.0, 400.0]), 20.0)
     assert g == pytest.approx(400.0 / 380.0 - 1.0, rel=1e-9)
+
+
+# a box's visible outline seen at an angle (thick 1003's truth, mm on the plane, to 0.1 mm):
+# a hexagon that fits two rectangles, 70.3 x 35.3 and 53.5 x 46.3, within 0.03 % in area
+_BOX_HEXAGON = np.array(
+    [
+        [89.0, -114.6],
+        [98.8, -135.3],
+        [130.8, -154.0],
+        [153.8, -143.0],
+        [142.9, -120.2],
+        [109.8, -104.7],
+    ]
+)
+
+
+def test_a_hexagon_fits_a_rival_rectangle_of_nearly_the_same_area():
+    _, length, width, _ = min_area_rect(_BOX_HEXAGON)
+    got = rival_rect(_BOX_HEXAGON)
+    assert got is not None
+    u, ratio = got
+    assert 1.0 <= ratio < 1.001
+    _, l2, w2, _ = rect_along(_BOX_HEXAGON, u)
+    assert l2 * w2 == pytest.approx(ratio * length * width, rel=1e-9)
+    both = sorted([(length, width), (l2, w2)])
+    assert both[0] == pytest.approx((53.5, 46.3), abs=0.1)
+    assert both[1] == pytest.approx((70.3, 35.3), abs=0.1)
+
+
+@pytest.mark.parametrize(
+    "pts",
+    [
+        _rect(120.0, 40.0, 30.0),
+        # an ellipse, densely sampled: its area rises smoothly on both sides of the minimum
+        np.stack(
+            [30 * np.cos(np.linspace(0, 6.28, 400)), 10 * np.sin(np.linspace(0, 6.28, 400))], 1
+        ),
+        # a circle: every turn gives the same rectangle
+        np.stack(
+            [12 * np.cos(np.linspace(0, 6.28, 400)), 12 * np.sin(np.linspace(0, 6.28, 400))], 1
+        ),
+    ],
+)
+def test_a_rectangle_an_ellipse_and_a_circle_have_no_rival(pts):
+    assert rival_rect(pts) is None

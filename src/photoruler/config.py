@@ -20,6 +20,11 @@ DEFAULT_MIN_OBJECT_AREA_MM2 = 20.0
 LENS_K1_SIGMA_FRACTION = {"sheet_edges": 0.05, "marker_edges": 0.15}
 DEFAULT_WORKING_SIZE_PX = 1024  # long side of the image the segmentation runs on
 SMALL_MARKER_PX = 60.0
+# An enclosing rectangle in another orientation whose area is within this fraction of the
+# minimum's makes length and width ambiguous (flag "ambiguous_rectangle"; see
+# geometry.rival_rect): on the benchmark's scenes a box seen at an angle, whose two
+# rectangles differed by 2.6 % in area, read the other one (thick 1003, +29 % long)
+RIVAL_RECT_AREA_FRACTION = 0.03
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
 # an outline whose edge is this many times wider than the markers' printed edge is soft: it

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .config import RIVAL_RECT_AREA_FRACTION
 from .errors import ConfigError
 from .geometry import (
     STRAIGHT_BAND_PX,
@@ -20,6 +21,8 @@ from .geometry import (
     outward_normals,
     perimeter,
     polygon_area,
+    rect_along,
+    rival_rect,
     signed_area,
 )
 from .types import FloatArray, ObjectMeasurement, ObjectRegion, Plane, Uncertainty
@@ -148,6 +151,14 @@ def measure_region(
     fmin = min(fmin, width)
     center_px = plane.to_image(center_mm[None, :])[0]
     flags = ["touches_border"] if r.touches_border else []
+    # a rectangle nearly as small in another orientation: which one is the minimum turns on
+    # the outline's noise (a box seen at an angle: a hexagon)
+    rival = rival_rect(shape_mm)
+    rival_mm = None
+    if rival is not None and rival[1] <= 1.0 + RIVAL_RECT_AREA_FRACTION:
+        _, rival_l, rival_w, _ = rect_along(shape_mm, rival[0], straight_band=band_mm)
+        rival_mm = (rival_l, rival_w)
+        flags.append("ambiguous_rectangle")
     return ObjectMeasurement(
         id=r.id,
         center_px=(float(center_px[0]), float(center_px[1])),
@@ -167,6 +178,7 @@ def measure_region(
         flags=tuple(flags),
         edge_sharpness_px=r.edge_sharpness_px,
         softest_edge_px=r.softest_edge_px,
+        rival_rect_mm=rival_mm,
         height_correction_mm=correction,
     )
 

@@ -102,11 +102,20 @@ def min_area_rect(
     amin, amax = pa.min(axis=0), pa.max(axis=0)
     bmin, bmax = pb.min(axis=0), pb.max(axis=0)
     k = int(np.argmin((amax - amin) * (bmax - bmin)))
-    u, v = us[k], vs[k]
-    a0, a1, b0, b1 = amin[k], amax[k], bmin[k], bmax[k]
+    return rect_along(points, us[k], straight_band=straight_band)
+
+
+def rect_along(
+    points: FloatArray, u: FloatArray, *, straight_band: float | None = None
+) -> tuple[FloatArray, float, float, float]:
+    """The enclosing rectangle with one side along the unit vector ``u`` (as
+    :func:`min_area_rect` places it, ``straight_band`` included; the same return)."""
+    p = np.asarray(points, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    v = np.array([-u[1], u[0]])
+    pa, pb = p @ u, p @ v
+    a0, a1, b0, b1 = pa.min(), pa.max(), pb.min(), pb.max()
     if straight_band:
-        p = np.asarray(points, dtype=np.float64)
-        pa, pb = p @ u, p @ v
         a0 = straight_side(pa, pb, a0, inward=1.0, band=straight_band)
         a1 = straight_side(pa, pb, a1, inward=-1.0, band=straight_band)
         b0 = straight_side(pb, pa, b0, inward=1.0, band=straight_band)
@@ -119,6 +128,66 @@ def min_area_rect(
     if angle >= 180.0 - 1e-9:
         angle = 0.0
     return np.asarray(center), float(length), float(width), angle
+
+
+def rival_rect(
+    points: FloatArray, *, min_change: float = 0.05, min_bump: float = 0.02
+) -> tuple[FloatArray, float] | None:
+    """The best enclosing rectangle in another orientation than the minimum-area one.
+
+    A hexagonal outline (a box seen at an angle) or a lopsided one can fit two rectangles
+    of nearly the same area in orientations far apart: which one is the minimum then turns
+    on a fraction of a pixel, and length and width jump between them. Over the rotating
+    calipers' orientations (each hull edge's, modulo 90 degrees), the area is smooth near its
+    minimum; a rival is another local minimum, parted from the minimum by orientations whose
+    area is at least ``min_bump`` above the rival's (either way round), with a length or
+    width more than ``min_change`` off the minimum's.
+
+    Returns:
+        (unit vector along one of its sides, area / the minimum's area) of the rival of
+        least area (:func:`rect_along` gives its sides); None when there is none.
+    """
+    hull = convex_hull(points)
+    if len(hull) < 3:
+        return None
+    edges = np.roll(hull, -1, axis=0) - hull
+    norms = np.linalg.norm(edges, axis=1)
+    keep = norms > 1e-12
+    # the hull's edge directions (where every local minimum lies) and a 1-degree grid between
+    # them (where the bumps between minima show, on a hull of few edges)
+    t_edge = np.arctan2(edges[keep, 1], edges[keep, 0]) % (np.pi / 2)
+    theta = np.concatenate([t_edge, np.radians(np.arange(0.0, 90.0, 1.0))])
+    on_edge = np.arange(len(theta)) < len(t_edge)
+    order = np.argsort(theta, kind="stable")
+    theta, on_edge = theta[order], on_edge[order]
+    us = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    vs = np.stack([-us[:, 1], us[:, 0]], axis=1)
+    la = np.ptp(hull @ us.T, axis=0)
+    lb = np.ptp(hull @ vs.T, axis=0)
+    length, width = np.maximum(la, lb), np.minimum(la, lb)
+    area = length * width
+    n = len(area)
+    k = int(np.flatnonzero(on_edge)[np.argmin(area[on_edge])])
+    if area[k] <= 0:
+        return None
+    best = None
+    for j in np.flatnonzero(on_edge):
+        if j == k or area[j] > area[(j - 1) % n] or area[j] > area[(j + 1) % n]:
+            continue  # not a local minimum
+        if abs(length[j] - length[k]) <= min_change * length[k] and (
+            abs(width[j] - width[k]) <= min_change * width[k]
+        ):
+            continue  # the same rectangle, or nearly
+        a, b = (int(j), k) if j < k else (k, int(j))
+        one_way = area[a : b + 1].max()
+        other_way = max(area[b:].max(), area[: a + 1].max())
+        if min(one_way, other_way) < (1.0 + min_bump) * area[j]:
+            continue  # no bump between: the minimum's own basin
+        if best is None or area[j] < area[best]:
+            best = j
+    if best is None:
+        return None
+    return us[best], float(area[best] / area[k])
 
 
 def straight_side(

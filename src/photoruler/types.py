@@ -406,10 +406,14 @@ class ObjectMeasurement:
     contour_mm: FloatArray  # (N, 2)
     height_mm: float | None = None  # the height given for the footprint correction, if any
     sigma_mm: Uncertainty | None = None
-    flags: tuple[str, ...] = ()  # "outside_markers", "likely_thick", "soft_outline"
+    # "touches_border", "ambiguous_rectangle", "outside_markers", "likely_thick", "soft_outline"
+    flags: tuple[str, ...] = ()
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
     softest_edge_px: float = 0.0  # the edge width of its softest eighth, pixels (0: unknown)
+    # (length, width) of a rectangle in another orientation whose area is within
+    # config.RIVAL_RECT_AREA_FRACTION of the min-area one's (flag "ambiguous_rectangle")
+    rival_rect_mm: tuple[float, float] | None = None
     # (length, width) the footprint correction took off the visible outline's, when a height
     # was given: the uncertainty stage scales its share of the error from it
     height_correction_mm: tuple[float, float] | None = None

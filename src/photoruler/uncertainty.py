@@ -13,6 +13,10 @@ Independent parts, added in quadrature:
   by the local mm per pixel. The fraction is calibrated: with 0.4, 95 % of the synthesized
   objects' true sizes (seeds 10000+, eight categories, 12 scenes each; not the benchmark's)
   lie inside the 95 % interval;
+* the rectangle's own ambiguity: where another orientation's rectangle is nearly as small
+  (``ObjectMeasurement.rival_rect_mm``), the outline's noise decides between the two; the
+  95 % interval reaches the rival's length and width and the other parts' interval beyond
+  (added, not in quadrature);
 * the lens, when its distortion was fitted to the photo's own sheet edges or marker sides
   (see photoruler.lens): the object measured again with ``k1`` smaller by its relative
   sigma (at least ``config.LENS_K1_SIGMA_FRACTION`` of its source), on a plane fitted again
@@ -120,8 +124,14 @@ def object_uncertainty(
         q = CORRECTION_SIGMA.get(source, CORRECTION_SIGMA["assumed"])
         cl, cw = q * abs(o.height_correction_mm[0]), q * abs(o.height_correction_mm[1])
     ll, lw = lens_mm if lens_mm is not None else (0.0, 0.0)
+    rl = rw = 0.0
+    if o.rival_rect_mm is not None:
+        rl = abs(o.rival_rect_mm[0] - o.length_mm) / 1.96
+        rw = abs(o.rival_rect_mm[1] - o.width_mm) / 1.96
     return Uncertainty(
-        length_mm=float(np.sqrt(sl**2 + el**2 + cl**2 + ll**2)),
-        width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2 + lw**2)),
+        # the rival added whole, not in quadrature: the interval reaches its value and then
+        # that value's own interval beyond it
+        length_mm=float(np.sqrt(sl**2 + el**2 + cl**2 + ll**2)) + rl,
+        width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2 + lw**2)) + rw,
         area_mm2=float(np.hypot(sa, ea)),
     )

@@ -41,6 +41,7 @@ _FLAG_WORDS = {
     "soft_outline": "soft outline",
     "likely_thick": "looks thick",
     "outside_markers": "far from the marker",
+    "ambiguous_rectangle": "two rectangles fit",
 }
 
 

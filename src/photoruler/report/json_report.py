@@ -50,6 +50,9 @@ def object_dict(o: ObjectMeasurement) -> dict[str, Any]:
         "estimated_height_mm": None
         if o.estimated_height_mm is None
         else _r(o.estimated_height_mm, 1),
+        "rival_rect_mm": None
+        if o.rival_rect_mm is None
+        else [_r(o.rival_rect_mm[0]), _r(o.rival_rect_mm[1])],
         "flags": list(o.flags),
     }
     if o.sigma_mm is not None:
