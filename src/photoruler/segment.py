@@ -16,7 +16,8 @@ Method (see the README's "How it works"):
    a wide region: a light object whose own outline fades against its shadow).
    Where print meets an outline, the stronger print edge wins the non-maximum suppression and
    the outline stays open: loose chain ends facing each other across a gap that lies on a sharp
-   step all the way are joined.
+   step all the way are joined, and so is an end to the chain just ahead of it (print met at a
+   slant, whose closed chain has no end facing the gap).
 3. The regions between edges are labelled; the ones around the reference marker's white
    quiet zone are paper, and a smooth illumination model fitted to them classifies every
    other region as paper (a region cut off by an object) or not. Shadows sit inside paper
@@ -33,7 +34,8 @@ Method (see the README's "How it works"):
    through the whole penumbra, and a wide piece whose chroma stands out of the noise is not
    paper.
 4. Objects are the non-paper parts inside the sheet (the convex hull of the paper), minus
-   the markers, with their holes filled where a hole's rim lies on one object only (a
+   the markers (a blob of the paper that is not paper-coloured and is held off it by an edge
+   nearly all round is no paper: an object flooded through a short gap no chain end faces), with their holes filled where a hole's rim lies on one object only (a
    paper-coloured patch of an object's texture beside its outline is held off the paper by
    nothing but the outline's edge band, which the opening that removes thin bands would
    cut: a bay in the object); specks are dropped by a minimum area in mm² on the plane (of the coarse and
@@ -1202,7 +1204,10 @@ def _link_ends(
     outline lets the paper flood the object. A gap is bridged when the line across it runs
     over a step all the way (``step``: per pixel, a sharp gradient above the high threshold),
     as an outline does under the print's stronger flank and a gap in plain paper does not.
-    Only ends inside ``where`` (if given) are looked at. Returns the number of links drawn.
+    An end is an edge pixel whose neighbours are one contiguous arc of at most three of the
+    eight around it; an end left without a partner may join the chain just ahead of it (see
+    ``_link_ends_to_chains``). Only ends inside ``where`` (if given) are looked at. Returns the
+    number of links drawn.
     """
     on = (edges > 0).astype(np.uint8)
     # an end: its neighbours one contiguous arc of at most 3 of the 8 around it (a chain
