@@ -110,6 +110,34 @@ def test_a_blob_of_the_paper_held_off_it_by_an_edge_nearly_all_round_is_an_objec
     assert not got.any()
 
 
+def test_a_small_loop_of_an_outline_is_cut_off_and_a_clean_outline_is_kept() -> None:
+    """An ellipse sampled every ~0.7 px whose points 100-103 run 8-9 px out and fold back
+    (a loop): cut at the crossing, the outline no longer reaches out there. A rectangle's
+    corners and a thin pen-like outline's round ends turn far less than a loop: untouched."""
+    t = np.linspace(0, 2 * np.pi, 800, endpoint=False)
+    ellipse = np.stack([100 * np.cos(t), 60 * np.sin(t)], axis=1)
+    looped = ellipse.copy()
+    looped[100:104] += [[8, 3], [9, -3], [8, -6], [7, -9]]
+    cut = seg._cut_small_loops(looped, seg.LOOP_MAX_POINTS)
+    assert len(cut) < len(looped)
+    reach = np.hypot(cut[:, 0] / 100, cut[:, 1] / 60).max()
+    assert reach < np.hypot(looped[:, 0] / 100, looped[:, 1] / 60).max()
+    assert reach < 1.03  # the loop's tip (9 px out, 1.08) is gone
+    assert seg._cut_small_loops(ellipse, seg.LOOP_MAX_POINTS) is not None
+    assert np.array_equal(seg._cut_small_loops(ellipse, seg.LOOP_MAX_POINTS), ellipse)
+    rect = np.concatenate(
+        [
+            np.stack([np.linspace(0, 40, 40, endpoint=False), np.zeros(40)], 1),
+            np.stack([np.full(10, 40.0), np.linspace(0, 10, 10, endpoint=False)], 1),
+            np.stack([np.linspace(40, 0, 40, endpoint=False), np.full(40, 10.0)], 1),
+            np.stack([np.zeros(10), np.linspace(10, 0, 10, endpoint=False)], 1),
+        ]
+    )
+    assert np.array_equal(seg._cut_small_loops(rect, seg.LOOP_MAX_POINTS), rect)
+    pen = np.stack([60 * np.cos(t[::4]), 4 * np.sin(t[::4])], axis=1)
+    assert np.array_equal(seg._cut_small_loops(pen, seg.LOOP_MAX_POINTS), pen)
+
+
 def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
     image, truth, scene = rendered(seed, category)
     mk = scene.markers[0]
@@ -138,6 +166,8 @@ def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
         (30015, "shadows"),  # the sheet's hull cut a circle where the paper's corner lies dark
         (60011, "flat"),  # a light circle's outline open under its print: only the print read
         (60009, "light_grey"),  # text over a light polygon's edge left no loose end: the same
+        (1012, "tilt_steep"),  # a loop of the refined outline out onto a shadow: +2.7 % wide
+        (30011, "flat"),  # the same on a polygon's side: +1.9 % wide
     ],
 )
 def test_every_object_is_measured_whole(seed: int, category: str) -> None:

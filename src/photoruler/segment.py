@@ -48,7 +48,8 @@ Method (see the README's "How it works"):
    low-contrast edge) are dropped and filled from the neighbours. An outline with an edge at
    under a quarter of its points (a faint one) keeps its coarse outline, a working px in.
    The refined outline is refined once more along its own normals, which follow the edge
-   where the coarse outline's did not.
+   where the coarse outline's did not; a small loop it makes (a few points run out onto a
+   shadow's noise and back, crossing the outline) is cut off at the crossing.
 """
 
 from __future__ import annotations
@@ -183,6 +184,8 @@ HULL_BRIDGE_OVERLAP_PX = 3  # hull samples (~px) of covered outline a bridge tak
 # whole, as the object's own texture may cut its inside into regions too narrow to count
 # alone (tilt_mid 40016: a light circle's noise blobs)
 HULL_WHOLE_MIN_COVER = 0.9
+LOOP_MAX_POINTS = 24  # outline points: a loop of the refined outline this short is cut off
+LOOP_MIN_TURN_RAD = 1.5 * np.pi  # ... where the outline turns at least this much within it
 # A blob of the paper that is not paper-coloured, held off the paper by an edge along this
 # fraction of its rim or more, is an object the paper flooded through a short gap (see
 # _leaked_objects); a shadow's rim is its soft penumbra
@@ -1717,6 +1720,7 @@ def segment_objects(
             continue
         # once more, along the refined outline's own normals (see refine_outline)
         refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False, others=others)
+        refined = _cut_small_loops(refined, LOOP_MAX_POINTS)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         regions.append((area_mm2, refined, touches, sharp, softest))
@@ -1987,6 +1991,47 @@ def refine_outline(
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
     return refined, width
+
+
+def _cut_small_loops(pts: FloatArray, max_points: int) -> FloatArray:
+    """The closed outline ``pts`` with every small loop cut off: where two of its segments at
+    most ``max_points`` apart cross, the points between go and the crossing takes their place.
+
+    An outline cannot cross itself; a few refined points that ran out onto a shadow's noise
+    and back can (``shadows`` 60005: a grey rect's side with a loop 4 px out over 8 points,
+    the rectangle resting on it, +9.8 % wide).
+    """
+    p = np.asarray(pts, float)
+    for _ in range(len(p)):  # each pass cuts one loop (rare: most outlines have none)
+        n = len(p)
+        kmax = min(max_points, n // 2 - 1)  # the loop is the smaller part
+        if kmax < 2:
+            return p
+        r = np.roll(p, -1, axis=0) - p  # segment i: p[i] -> p[i] + r[i]
+        # a loop turns the outline by a full turn within it, a corner or a pen's round end
+        # by half of one at most: only then are the segments' crossings looked for
+        ang = np.unwrap(np.arctan2(r[:, 1], r[:, 0]))
+        ext = np.concatenate([ang, ang[: kmax + 1] + (ang[-1] - ang[0]) + (ang[1] - ang[0])])
+        win = np.lib.stride_tricks.sliding_window_view(ext, kmax + 1)[:n]
+        if float((win.max(axis=1) - win.min(axis=1)).max()) < LOOP_MIN_TURN_RAD:
+            return p
+        ks = np.arange(2, kmax + 1)
+        j = (np.arange(n)[:, None] + ks[None, :]) % n  # (n, K): segment i + k
+        s_, q = r[j], p[j] - p[:, None, :]
+        den = r[:, None, 0] * s_[..., 1] - r[:, None, 1] * s_[..., 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (q[..., 0] * s_[..., 1] - q[..., 1] * s_[..., 0]) / den
+            u = (q[..., 0] * r[:, None, 1] - q[..., 1] * r[:, None, 0]) / den
+        cross = (np.abs(den) > 1e-12) & (t > 0) & (t < 1) & (u > 0) & (u < 1)
+        if not cross.any():
+            return p
+        i, kk = (int(v[0]) for v in np.nonzero(cross))
+        k = int(ks[kk])
+        x = p[i] + t[i, kk] * r[i]
+        # the points i + 1 .. i + k (circularly) go; the crossing takes their place
+        order = (i + 1 + k + np.arange(n - k)) % n  # from just after the loop round to i
+        p = np.vstack([p[order], x[None, :]])
+    return p
 
 
 def _stop_at_others(
