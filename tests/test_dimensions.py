@@ -6,9 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import photoruler
+from conftest import match, rendered
 from photoruler.dimensions import footprint_from_outline, footprint_outline
 from photoruler.errors import ConfigError
 from photoruler.geometry import convex_hull, min_area_rect, project_from_height
+from photoruler.report.json_report import object_dict
+from photoruler.synth import phone_exif
+from photoruler.types import LoadedImage
 
 
 def _dense(poly: np.ndarray, step: float) -> np.ndarray:
@@ -79,12 +84,6 @@ def test_a_box_whose_outline_fits_two_rectangles_is_flagged_and_its_interval_hol
     min-area rectangle; the measured outline's minimum is the rival one, 68.9 x 35.1 (2.6 %
     less area on it). Flagged, warned, and the truth inside the 95 % intervals; the JSON
     carries the rival."""
-    import photoruler
-    from conftest import match, rendered
-    from photoruler.report.json_report import object_dict
-    from photoruler.synth import phone_exif
-    from photoruler.types import LoadedImage
-
     image, truth, scene = rendered(1003, "thick")
     mk = scene.markers[0]
     m = photoruler.measure(

@@ -1224,9 +1224,22 @@ def _link_ends(
         return 0
     pts = np.stack([xs, ys], axis=1).astype(np.float64)
     near_step = cv2.dilate(step.view(np.uint8), np.ones((3, 3), np.uint8))  # within a pixel
-    pairs = _close_pairs(pts, max_gap_px) if len(xs) >= 2 else np.zeros((0, 2), np.intp)
+    used = np.zeros(len(pts), bool)
+    paired = _link_end_pairs(edges, pts, used, near_step, max_gap_px)
+    return paired + _link_ends_to_chains(edges, on, pts, used, near_step)
+
+
+def _link_end_pairs(
+    edges: np.ndarray, pts: FloatArray, used: np.ndarray, near_step: np.ndarray, max_gap_px: float
+) -> int:
+    """Join loose ends (``pts``) to each other across gaps of at most ``max_gap_px`` that lie
+    on a step (``near_step``), in place; marks the joined ones in ``used``. Returns the number
+    of links drawn."""
+    if len(pts) < 2:
+        return 0
+    pairs = _close_pairs(pts, max_gap_px)
     if len(pairs) == 0:
-        return _link_ends_to_chains(edges, on, pts, np.zeros(len(pts), bool), near_step)
+        return 0
     mid = np.round(0.5 * (pts[pairs[:, 0]] + pts[pairs[:, 1]])).astype(int)
     pairs = pairs[near_step[mid[:, 1], mid[:, 0]] > 0]  # a quick look at the middle first
     p0, p1 = pts[pairs[:, 0]], pts[pairs[:, 1]]
@@ -1236,11 +1249,10 @@ def _link_ends(
     on_step = near_step[li[..., 1], li[..., 0]].mean(axis=1) >= LINK_MIN_STEP_FRACTION
     pairs = pairs[on_step]
     if len(pairs) == 0:
-        return _link_ends_to_chains(edges, on, pts, np.zeros(len(pts), bool), near_step)
+        return 0
     d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
     # greedily, shortest first (ties in the order of the ends): each end joins one partner,
     # its nearest still free
-    used = np.zeros(len(pts), bool)
     keep = []
     for k in np.argsort(d, kind="stable"):
         i, j = pairs[k]
@@ -1250,7 +1262,7 @@ def _link_ends(
     if keep:
         segs = np.stack([pts[pairs[keep, 0]], pts[pairs[keep, 1]]], axis=1).astype(np.int32)
         cv2.polylines(edges, list(segs), False, 255, 1)
-    return len(keep) + _link_ends_to_chains(edges, on, pts, used, near_step)
+    return len(keep)
 
 
 def _link_ends_to_chains(
@@ -2010,9 +2022,9 @@ def _cut_small_loops(pts: FloatArray, max_points: int) -> FloatArray:
         r = np.roll(p, -1, axis=0) - p  # segment i: p[i] -> p[i] + r[i]
         # a loop turns the outline by a full turn within it, a corner or a pen's round end
         # by half of one at most: only then are the segments' crossings looked for
-        ang = np.unwrap(np.arctan2(r[:, 1], r[:, 0]))
-        ext = np.concatenate([ang, ang[: kmax + 1] + (ang[-1] - ang[0]) + (ang[1] - ang[0])])
-        win = np.lib.stride_tricks.sliding_window_view(ext, kmax + 1)[:n]
+        ring = np.concatenate([r, r[: kmax + 1]])  # the segments once round, and on
+        ang = np.unwrap(np.arctan2(ring[:, 1], ring[:, 0]))
+        win = np.lib.stride_tricks.sliding_window_view(ang, kmax + 1)[:n]
         if float((win.max(axis=1) - win.min(axis=1)).max()) < LOOP_MIN_TURN_RAD:
             return p
         ks = np.arange(2, kmax + 1)
