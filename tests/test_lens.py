@@ -12,11 +12,11 @@ import pytest
 import photoruler
 from conftest import match, rendered
 from photoruler.imaging import Pyramid
-from photoruler.lens import _fit_k1, fit_lens
+from photoruler.lens import K1_LIMIT, _fit_k1, fit_lens, unapplied_barrel_k1
 from photoruler.markers import detect_markers
 from photoruler.plane import prior_camera
 from photoruler.synth import phone_exif
-from photoruler.types import CameraModel, LoadedImage
+from photoruler.types import CameraModel, LensEstimate, LoadedImage
 from photoruler.uncertainty import object_uncertainty
 
 
@@ -146,11 +146,14 @@ def test_an_undistorted_photo_filling_the_frame_is_left_as_it_was():
     mk = scene.markers[0]
     kw = {"marker_size_mm": mk.size_mm, "dictionary": mk.dictionary}
     m = photoruler.measure(photo, **kw)
-    assert m.lens is None and m.plane.camera is not None and m.plane.camera.distortion == ()
+    assert m.lens is not None and m.lens.source == "marker_edges" and not m.lens.significant
+    assert m.plane.camera is not None and m.plane.camera.distortion == ()
     plain = photoruler.measure(photo, fit_lens=False, **kw)
-    assert [(o.length_mm, o.width_mm) for o in m.objects] == [
-        (o.length_mm, o.width_mm) for o in plain.objects
+    # the estimate (k1 -0.16 +- 0.10) shows no distortion: not even the error bars move
+    assert [(o.length_mm, o.width_mm, o.sigma_mm, o.flags) for o in m.objects] == [
+        (o.length_mm, o.width_mm, o.sigma_mm, o.flags) for o in plain.objects
     ]
+    assert not any("lens" in w for w in m.warnings)
 
 
 def _square_sides(cam: CameraModel, centre, half: float):  # type: ignore[no-untyped-def]
@@ -183,8 +186,8 @@ def test_only_clear_barrel_distortion_is_taken_from_the_markers(k1, applied):
     if applied:
         assert est is not None and est.source == "marker_edges"
         assert est.k1 == pytest.approx(k1, rel=0.01)
-    else:
-        assert est is None
+    else:  # fitted, reported, not applied
+        assert est is not None and est.source == "marker_edges" and not est.significant
 
 
 def test_a_detection_checks_its_side_points():
@@ -218,3 +221,75 @@ def test_the_cli_can_turn_the_fit_off(tmp_path):
     la = max(o["length_mm"] for o in a["objects"])
     lb = max(o["length_mm"] for o in b["objects"])
     assert not math.isclose(la, lb, rel_tol=0.01)
+
+
+def _estimate(k1: float, sigma: float, *, significant: bool = False) -> LensEstimate:
+    return LensEstimate(
+        k1=k1,
+        k1_sigma=sigma,
+        focal_px=1400.0,
+        principal_px=(799.5, 599.5),
+        sides=4,
+        points=200,
+        bow_px=0.1,
+        rms_straight_px=0.03,
+        rms_fitted_px=0.03,
+        significant=significant,
+        source="marker_edges",
+    )
+
+
+def test_the_bound_of_a_barrel_lens_too_weak_to_correct():
+    """Only an unapplied estimate showing barrel distortion gives a bound: k1 grown by a
+    marker fit's relative error and three standard errors, within the fit's limit."""
+    shape = (1200, 1600, 3)
+    assert unapplied_barrel_k1(None, shape) is None
+    assert unapplied_barrel_k1(_estimate(-0.14, 0.009, significant=True), shape) is None
+    assert unapplied_barrel_k1(_estimate(-0.14, 0.06), shape) is None  # 2.3 sigma: noise
+    # as mild as the markers of undistorted steep views fake it (tilt_steep 1003: -0.049, 5 sigma)
+    assert unapplied_barrel_k1(_estimate(-0.05, 0.01), shape) is None
+    assert unapplied_barrel_k1(_estimate(+0.2, 0.01), shape) is None  # pincushion: never
+    bound = unapplied_barrel_k1(_estimate(-0.14, 0.009), shape)
+    assert bound == pytest.approx(-0.14 * 1.15 - 3 * 0.009)
+    # clipped to the fit's limit, and backed off towards the estimate where that folds the frame
+    bound = unapplied_barrel_k1(_estimate(-0.28, 0.05), shape)
+    assert bound is not None and -0.95 * K1_LIMIT <= bound < -0.28
+
+
+def test_a_barrel_lens_too_weak_to_correct_widens_the_error_bars_and_says_so():
+    """lens 60003: k1 -0.164, the paper fills the frame, one 140 px marker near a corner. Its
+    sides fit k1 -0.140 +- 0.009, too little straightening to correct from, and objects across
+    the frame read up to 32 % small. Nothing is corrected (every size as without the fit), but
+    each true size lies inside its 95 % interval, the objects are flagged, and the first
+    warning names the worst."""
+    photo, truth, scene = _photo(60003, "lens")
+    mk = scene.markers[0]
+    kw = {"marker_size_mm": mk.size_mm, "dictionary": mk.dictionary}
+    m = photoruler.measure(photo, **kw)
+    plain = photoruler.measure(photo, fit_lens=False, **kw)
+    assert m.lens is not None and not m.lens.significant and m.lens.source == "marker_edges"
+    assert [(o.length_mm, o.width_mm) for o in m.objects] == [
+        (o.length_mm, o.width_mm) for o in plain.objects
+    ]
+    pairs = match([t for t in truth.objects if not t.touches_border], m.objects)
+    assert len(pairs) == 4 and max(_size_errors(m, truth)) > 0.25
+    for t, o, _ in pairs:
+        assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+        assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+        assert "lens_uncorrected" in o.flags
+    # without the fit nothing says the error bars are too narrow
+    assert not any("lens_uncorrected" in o.flags for o in plain.objects)
+    assert any(
+        abs(o.width_mm - t.visible.width_mm) > 10 * o.sigma_mm.width_mm
+        for t, o, _ in match(list(truth.objects), plain.objects)
+    )
+    assert m.warnings[0].startswith("the lens may distort: the marker's sides bow")
+    assert "% too small (object " in m.warnings[0] and "--camera" in m.warnings[0]
+    quoted = float(m.warnings[0].split("read up to ")[1].split(" %")[0])
+    assert quoted >= 100 * max(_size_errors(m, truth))  # "up to" reaches the worst error
+    doc = m.to_dict()
+    assert doc["lens"]["applied"] is False and doc["lens"]["source"] == "marker_edges"
+    jsonschema = pytest.importorskip("jsonschema")
+    from test_cli import SCHEMA
+
+    jsonschema.validate(json.loads(json.dumps(doc)), json.loads(SCHEMA.read_text()))

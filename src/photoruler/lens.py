@@ -29,7 +29,9 @@ plumb-line calibration does.
    A few short lines near the marker say less, and more can bend them, so only clear barrel
    distortion is taken from them: ``k1`` at most ``-MARKER_K1_MIN``, at least
    ``MARKER_K1_MIN_SIGMAS`` standard errors, the sides at most ``MARKER_STRAIGHTER_RATIO``
-   of their rms deviation once it is off (no estimate is returned otherwise). On the `lens`
+   of their rms deviation once it is off (the estimate is returned unapplied otherwise,
+   and where it still shows barrel distortion the error bars take in its bound: see
+   ``unapplied_barrel_k1``). On the `lens`
    scenes with no sheet side in view (seeds 1000+, 30000+ and 40000+: 9 of 12, and both at
    12 MP seeds 10000+) it finds k1 from 11 % low to 4 % high; on the undistorted ones of
    the eight other categories (480 photos, and 80 at 12 MP) it is never applied, and
@@ -87,6 +89,11 @@ MARKER_SIDE_MIN_POINTS = 12  # ... and the points a side needs after that
 MARKER_K1_MIN = 0.08  # only barrel distortion, k1 <= -this, is taken from them
 MARKER_K1_MIN_SIGMAS = 10.0
 MARKER_STRAIGHTER_RATIO = 0.9
+# an estimate too weak to apply that still shows barrel distortion (see unapplied_barrel_k1)
+HINT_K1_MIN = 0.07  # undistorted steep views' markers fake up to -0.05 (see unapplied_barrel_k1)
+HINT_MIN_SIGMAS = 3.0
+HINT_K1_FRACTION = 0.15  # a marker-side fit's relative error (config.LENS_K1_SIGMA_FRACTION)
+HINT_BOUND_SIGMAS = 3.0
 
 
 def _copy_halvings(shape: tuple[int, ...]) -> int:
@@ -284,7 +291,8 @@ def fit_lens(
     principal_px: tuple[float, float],
 ) -> LensEstimate | None:
     """Radial distortion ``k1`` from the sheet's edges, or where fewer than two of them show,
-    from the markers' own sides; None where neither gives a side to fit.
+    from the markers' own sides; None where neither gives a side to fit. The estimate is
+    returned whether or not it is worth applying (``significant``).
 
     Args:
         image: the photo (BGR or gray), or its pyramid.
@@ -300,7 +308,44 @@ def fit_lens(
     markers = _fit_markers(
         detections, focal_px=focal_px, principal_px=principal_px, shape=pyr.base.shape
     )
-    return markers if markers is not None and markers.significant else sheet
+    # applied or not, the markers' fit is the one that says something about the lens (a
+    # single side of the sheet is never applied): see unapplied_barrel_k1
+    return markers if markers is not None else sheet
+
+
+def unapplied_barrel_k1(est: LensEstimate | None, shape: tuple[int, ...]) -> float | None:
+    """The strongest barrel ``k1`` an estimate too weak to apply leaves possible; None where
+    it shows no barrel distortion (or was applied).
+
+    A marker's short sides bow a few hundredths of a pixel under a barrel lens: the fit then
+    finds ``k1`` several standard errors from zero, but not the ``MARKER_K1_MIN_SIGMAS`` and
+    the straightening the correction asks for, and the photo is measured as if undistorted.
+    Far from the marker the homography then extrapolates the distortion as perspective: on
+    the synthesized `lens` scenes with no sheet side in view (seeds 1000+, 30000+, 40000+,
+    50000+ and 60000+, 20 each: 24 photos, 8 of them not corrected) objects there read
+    4-32 % small, up to 63 standard errors off. Where the estimate shows barrel distortion
+    (``k1 <= -HINT_K1_MIN``, ``HINT_MIN_SIGMAS`` standard errors from zero), this is the bound
+    the error bars take in: ``k1`` grown by a marker-side fit's relative error
+    (``HINT_K1_FRACTION``) and ``HINT_BOUND_SIGMAS`` standard errors, no further than the
+    fit's limit and where the model still unfolds the frame. 7 of the 8 photos qualify, and
+    each of their 18 objects' true sizes lies inside its 95 % interval (the eighth, lens
+    50004, fits -0.075 at 2.7 standard errors; its one object reads 3.4 % narrow, flagged
+    soft_outline). On the undistorted scenes of
+    the eight other categories (the same seeds, 800 photos) none does: the markers' sides of
+    two steep views fit ``k1`` -0.049 and -0.052 at five standard errors (tilt_steep 1003
+    and 60006), hence the floor of -0.07 (the strongest fake; the lens scenes' estimates
+    were all -0.10 or stronger).
+    """
+    if est is None or est.significant:
+        return None
+    if est.k1 > -HINT_K1_MIN or est.k1 > -HINT_MIN_SIGMAS * est.k1_sigma:
+        return None
+    k1 = max(est.k1 * (1.0 + HINT_K1_FRACTION) - HINT_BOUND_SIGMAS * est.k1_sigma, -0.95 * K1_LIMIT)
+    for _ in range(8):  # back off towards the estimate until the model unfolds the frame
+        if _unfolded(k1, est.focal_px, est.principal_px, shape):
+            return float(k1)
+        k1 = 0.5 * (k1 + est.k1)
+    return float(est.k1) if _unfolded(est.k1, est.focal_px, est.principal_px, shape) else None
 
 
 def _fit_sheet(

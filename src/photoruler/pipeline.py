@@ -29,7 +29,7 @@ from .errors import NO_OBJECT_WARNING, MarkerNotFoundError, PhotorulerError
 from .geometry import parallax_excess, parallax_growth
 from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
-from .lens import fit_lens
+from .lens import fit_lens, unapplied_barrel_k1
 from .markers import detect_markers, display_name, edge_residual_px, survey
 from .plane import fit_plane, prior_camera
 from .segment import marker_edge_width_px, segment_objects
@@ -100,7 +100,7 @@ def measure_image(
         raise MarkerNotFoundError(_no_marker_message(image, opts))
     clock.lap("markers")
     camera = opts.camera if isinstance(opts.camera, CameraModel) else None
-    lens = None
+    lens, prior = None, None
     if camera is None and opts.fit_lens:
         prior = prior_camera(image.size_px, image.exif)
         lens = fit_lens(
@@ -145,6 +145,19 @@ def measure_image(
                 break
             except PhotorulerError:
                 continue
+    # a barrel lens the photo shows too weakly to correct: the error bars reach the sizes
+    # measured with the strongest k1 it leaves possible (see lens.unapplied_barrel_k1)
+    bound_plane = None
+    k1_bound = unapplied_barrel_k1(lens, pixels.shape) if camera is None else None
+    if k1_bound is not None and prior is not None and lens is not None:
+        try:
+            bound_plane = fit(
+                camera=replace(
+                    prior, distortion=(k1_bound, 0.0, 0.0, 0.0, 0.0), distortion_source=lens.source
+                )
+            )
+        except PhotorulerError:
+            bound_plane = None
     clock.lap("plane")
     search = None
     if plane.method == "board" and plane.board in MAT_FREE_AREA_MM:
@@ -166,6 +179,13 @@ def measure_image(
             o.id: (abs(o.length_mm - b.length_mm), abs(o.width_mm - b.width_mm))
             for o, b in zip(objects, moved, strict=True)
         }
+    lens_bias_mm = None
+    if bound_plane is not None:  # signed: what the strongest possible k1 would change
+        moved = measure_objects(regions, bound_plane, heights_mm=opts.object_height_mm)
+        lens_bias_mm = {
+            o.id: (b.length_mm - o.length_mm, b.width_mm - o.width_mm, b.area_mm2 - o.area_mm2)
+            for o, b in zip(objects, moved, strict=True)
+        }
     clock.lap("measure")
     marker_edge_px = (
         marker_edge_width_px(pyramid, plane, working_size_px=opts.working_size_px)
@@ -173,11 +193,21 @@ def measure_image(
         else None
     )
     objects, warnings = _judge(
-        objects, plane, opts=opts, pixels=pixels, marker_edge_px=marker_edge_px, lens_mm=lens_mm
+        objects,
+        plane,
+        opts=opts,
+        pixels=pixels,
+        marker_edge_px=marker_edge_px,
+        lens_mm=lens_mm,
+        lens_bias_mm=lens_bias_mm,
     )
     clock.lap("judge")
     if lens is not None and lens.significant:
         warnings.insert(0, _lens_warning(lens, rel))
+    elif lens is not None and lens_bias_mm is not None:
+        hint = _unapplied_lens_warning(lens, objects, lens_bias_mm)
+        if hint:
+            warnings.insert(0, hint)
     return Measurement(
         image=image.source,
         image_size_px=image.size_px,
@@ -204,6 +234,34 @@ def _lens_warning(lens: LensEstimate, k1_rel_sigma: float) -> str:
     )
 
 
+def _unapplied_lens_warning(
+    lens: LensEstimate,
+    objects: list[ObjectMeasurement],
+    bias_mm: Mapping[int, tuple[float, float, float]],
+) -> str | None:
+    """The warning for a barrel lens shown too weakly to correct, naming the object it may
+    move most; None where it moves none beyond its error bars (none flagged)."""
+    worst, worst_id = 0.0, -1
+    for o in objects:
+        if "lens_uncorrected" not in o.flags:
+            continue
+        dl, dw, _ = bias_mm[o.id]
+        for d, size in ((dl, o.length_mm), (dw, o.width_mm)):
+            # relative to the size the bound gives: "reads 37 % small" (positive: small)
+            if size + d > 0 and abs(d) / (size + d) > abs(worst):
+                worst, worst_id = d / (size + d), o.id
+    if worst_id < 0:
+        return None
+    what = "the marker's sides bow" if lens.source == "marker_edges" else "the sheet's edge bows"
+    return (
+        f"the lens may distort: {what} as a barrel lens would (k1 = {lens.k1:+.3f} ± "
+        f"{lens.k1_sigma:.3f}), too little to correct from; far from the marker objects may "
+        f"read up to {100 * abs(worst):.0f} % too {'small' if worst > 0 else 'large'} (object "
+        f"{worst_id}), and their error bars take it in (flag lens_uncorrected); let the sheet's "
+        "edges show, or calibrate: photoruler calibrate, then --camera"
+    )
+
+
 class _StageClock:
     """Wall seconds between successive laps, named by the stage that just ended."""
 
@@ -225,12 +283,15 @@ def _judge(
     pixels: np.ndarray | None = None,
     marker_edge_px: float | None = None,
     lens_mm: Mapping[int, tuple[float, float]] | None = None,
+    lens_bias_mm: Mapping[int, tuple[float, float, float]] | None = None,
 ) -> tuple[list[ObjectMeasurement], list[str]]:
     """Attach uncertainties and flags, and collect the photo's warnings.
 
     ``marker_edge_px``: the markers' edge width (see ``segment.marker_edge_width_px``), the
     yardstick of a soft outline; None: none is flagged. ``lens_mm``: per object id, the
-    1-sigma (length, width) of a lens distortion fitted to the photo itself.
+    1-sigma (length, width) of a lens distortion fitted to the photo itself;
+    ``lens_bias_mm``: per object id, the signed change in (length, width, area) the strongest barrel
+    distortion the photo leaves possible would make, where none was corrected.
     """
     warnings = list(plane.warnings)
     gray = pixels if plane.pose is not None else None  # thickness samples it, BGR or gray
@@ -272,7 +333,13 @@ def _judge(
             soft_outline=soft or part,
             soft_edge_px=o.softest_edge_px if part else None,
             lens_mm=lens_mm.get(o.id) if lens_mm else None,
+            lens_bias_mm=lens_bias_mm.get(o.id) if lens_bias_mm else None,
         )
+        if lens_bias_mm and o.id in lens_bias_mm:
+            # flagged where the lens could move it beyond the rest of its 95 % interval
+            bl, bw = abs(lens_bias_mm[o.id][0]), abs(lens_bias_mm[o.id][1])
+            if bl > 1.96 * sigma.length_mm - bl or bw > 1.96 * sigma.width_mm - bw:
+                flags.append("lens_uncorrected")
         if soft or part:
             flags.append("soft_outline")
             what = (

@@ -21,7 +21,11 @@ Independent parts, added in quadrature:
   (see photoruler.lens): the object measured again with ``k1`` smaller by its relative
   sigma (at least ``config.LENS_K1_SIGMA_FRACTION`` of its source), on a plane fitted again
   to the markers (the pipeline
-  does it and hands the change in length and width in as ``lens_mm``).
+  does it and hands the change in length and width in as ``lens_mm``);
+* the lens, when none was corrected but the markers' sides show barrel distortion too
+  weakly to correct from (``lens.unapplied_barrel_k1``): the change the strongest ``k1``
+  they leave possible makes (``lens_bias_mm``, from the pipeline), added whole like the
+  rival rectangle, since the lens moves every such object the same way.
 """
 
 from __future__ import annotations
@@ -97,6 +101,7 @@ def object_uncertainty(
     soft_outline: bool = False,
     soft_edge_px: float | None = None,
     lens_mm: tuple[float, float] | None = None,
+    lens_bias_mm: tuple[float, float, float] | None = None,
 ) -> Uncertainty:
     """1-sigma uncertainty of ``o``'s length, width and area (see module doc).
 
@@ -106,6 +111,9 @@ def object_uncertainty(
     stretch of the outline is soft (its softest eighth), else the outline's median edge.
     ``lens_mm``: the 1-sigma (length, width) from a lens distortion fitted to the photo
     itself (the pipeline measures the object again with k1 one sigma off), in quadrature.
+    ``lens_bias_mm``: where no distortion was corrected, the change in (length, width, area) the
+    strongest barrel distortion the photo leaves possible would make (see
+    ``lens.unapplied_barrel_k1``); added whole, as the rival rectangle is.
     """
     # part 1: the plane
     sl, sw, sa = _plane_part(o, plane)
@@ -128,10 +136,15 @@ def object_uncertainty(
     if o.rival_rect_mm is not None:
         rl = abs(o.rival_rect_mm[0] - o.length_mm) / 1.96
         rw = abs(o.rival_rect_mm[1] - o.width_mm) / 1.96
+    ra = 0.0
+    if lens_bias_mm is not None:
+        rl += abs(lens_bias_mm[0]) / 1.96
+        rw += abs(lens_bias_mm[1]) / 1.96
+        ra = abs(lens_bias_mm[2]) / 1.96
     return Uncertainty(
-        # the rival added whole, not in quadrature: the interval reaches its value and then
-        # that value's own interval beyond it
+        # the rival and the lens bias added whole, not in quadrature: the interval reaches
+        # their values and then those values' own interval beyond
         length_mm=float(np.sqrt(sl**2 + el**2 + cl**2 + ll**2)) + rl,
         width_mm=float(np.sqrt(sw**2 + ew**2 + cw**2 + lw**2)) + rw,
-        area_mm2=float(np.hypot(sa, ea)),
+        area_mm2=float(np.hypot(sa, ea)) + ra,
     )

@@ -42,6 +42,7 @@ _FLAG_WORDS = {
     "likely_thick": "looks thick",
     "outside_markers": "far from the marker",
     "ambiguous_rectangle": "two rectangles fit",
+    "lens_uncorrected": "lens may distort",
 }
 
 
