@@ -456,6 +456,78 @@ def test_a_serrated_side_keeps_its_crests() -> None:
     assert np.abs(refined[side, 1] - top(refined[side, 0])).max() < 0.06
 
 
+def _pen_photo(tip_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """A dark pen on paper, 166 px long: a 12 px wide body with a round cap at x = 74, a cone
+    down to a ``tip_px`` wide flat tip at x = 240; rendered supersampled and blurred as a lens
+    would. Returns the BGR image and the pen's outline (px)."""
+    h, w, ss = 120, 300, 8
+    arc = np.linspace(0.5 * np.pi, 1.5 * np.pi, 40)
+    cap = np.column_stack([80.0 + 6.0 * np.cos(arc), 60.0 + 6.0 * np.sin(arc)])
+    cone = [[210.0, 54.0], [240.0, 60.0 - tip_px / 2], [240.0, 60.0 + tip_px / 2], [210.0, 66.0]]
+    ring = np.vstack([cap, cone])
+    canvas = np.full((h * ss, w * ss), PAPER, np.float32)
+    fine = np.round(((ring + 0.5) * ss - 0.5) * 16).astype(np.int32)  # pixel-centre convention
+    cv2.fillPoly(canvas, [fine], 30.0, cv2.LINE_8, shift=4)
+    img = cv2.resize(canvas, (w, h), interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    return np.repeat(np.clip(img, 0, 255).astype(np.uint8)[..., None], 3, axis=2), ring
+
+
+def test_a_pens_narrow_tip_keeps_its_length(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Smoothing the refined points pulls an outline's end in where it turns round within a
+    few px (a pen's tip, a leaf's point), and the rectangle rests on that end: a 4 px wide tip
+    read 1.4 px short, its round cap 0.6 px (clutter pens read 0.6-1.0 % short). The second
+    pass smooths such ends less: the tip comes within 0.55 px (the rest is the blurred narrow
+    end's own), the cap within 0.3, and the body's sides stay as they were."""
+    scale = 1.5625
+    bgr, ring = _pen_photo(4.0)
+    mask = np.zeros(bgr.shape[:2], np.uint8)
+    cv2.fillPoly(mask, [np.round(ring).astype(np.int32)], 1)
+    mask = cv2.dilate(mask, np.ones((3, 3), np.uint8))  # the coarse outline: ~1.5 px out
+    cnts, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    coarse = cnts[0].reshape(-1, 2).astype(float)[::2]  # about a working px apart
+    first, _ = seg.refine_outline(bgr, coarse, scale=scale)
+    refined, _ = seg.refine_outline(bgr, first, scale=scale, from_coarse=False)
+    assert refined[:, 0].max() == pytest.approx(240.0, abs=0.55)
+    assert refined[:, 0].min() == pytest.approx(74.0, abs=0.3)
+    # smoothed as everywhere else, the ends fall short by the amounts above; the body's sides
+    # move by under 0.02 px
+    monkeypatch.setattr(seg, "_tip_weight", lambda pts: np.zeros(len(pts)))
+    plain, _ = seg.refine_outline(bgr, first, scale=scale, from_coarse=False)
+    assert plain[:, 0].max() < 238.8 and plain[:, 0].min() > 74.5
+    body = (plain[:, 0] > 100) & (plain[:, 0] < 200)
+    assert body.sum() >= 90 and np.abs(refined[body] - plain[body]).max() < 0.02
+
+
+@pytest.mark.parametrize("seed", [1011, 1015])
+def test_pens_in_clutter_read_their_full_length(seed: int) -> None:
+    """clutter 1011 and 1015 (0.4-0.6 mm per px): their pens' tips, 2-3 mm wide, read 0.87
+    and 0.61 % short with every end smoothed alike; now within 0.45 %."""
+    truth, m = _measured(seed, "clutter")
+    pens = [t for t in truth.objects if t.kind == "pen" and not t.touches_border]
+    assert pens
+    for t, o, _ in match(pens, m.objects):
+        assert o is not None
+        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.0045)
+
+
+def test_a_rectangles_corner_is_no_tip() -> None:
+    """A corner turns a quarter round over the tip rule's span, a pen's end half round."""
+    side = np.arange(0.0, 40.0, 1.5)
+    square = np.concatenate(
+        [
+            np.column_stack([side, np.zeros_like(side)]),
+            np.column_stack([np.full_like(side, 40.0), side]),
+            np.column_stack([40.0 - side, np.full_like(side, 40.0)]),
+            np.column_stack([np.zeros_like(side), 40.0 - side]),
+        ]
+    )
+    assert seg._tip_weight(square).max() == 0.0
+    _, ring = _pen_photo(4.0)
+    tip = seg._tip_weight(ring)
+    assert tip[np.argmax(ring[:, 0])] == 1.0
+
+
 def test_close_pairs_are_every_pair_within_the_radius():
     from photoruler.segment import _close_pairs
 

@@ -72,6 +72,15 @@ MIN_OUTLINE_EDGE = 0.75 * CANNY_HIGH  # median edge strength along a real object
 PAPER_TOLERANCE = 0.065  # max |log colour - paper model| of a region that is still paper
 _LOG_OFFSET = 4.0
 _RIDGE = 1e-9  # keeps the paper model's normal equations regular (terms are O(1))
+# An outline's end that turns round within a few px (a pen's tip, a leaf's point) is smoothed
+# less in the second refinement pass (see refine_outline): where the outline turns between
+# TIP_TURN_RAD[0] and [1] over +-TIP_HALF_POINTS points (each ~a working px apart; a
+# rectangle's corner turns pi/2 there, a 4 px wide pen tip ~0.85 pi, a leaf's point ~0.7 pi),
+# and the same number of points either side of it, its smoothing goes down to
+# TIP_SMOOTH_FRACTION of OFFSET_SMOOTH_POINTS
+TIP_HALF_POINTS = 4
+TIP_TURN_RAD = (0.55 * np.pi, 0.72 * np.pi)
+TIP_SMOOTH_FRACTION = 0.4
 OFFSET_SMOOTH_POINTS = 1.5  # sigma of the outline smoothing, in points (~1 working px apart)
 _PROFILE_INTERP = cv2.INTER_LINEAR
 _GAP = 5  # px: edge gaps this wide are closed before the regions are labelled
@@ -1979,6 +1988,17 @@ def refine_outline(
         for c in range(2):
             raw[failed, c] = np.interp(idx[failed], idx[good], raw[good, c], period=n)
     once = _smooth_closed(raw, OFFSET_SMOOTH_POINTS)
+    if not from_coarse:
+        # at an end that turns round within a few px (a pen's tip, a leaf's point) the
+        # smoothing pulls the outline in (~1 px on a 4 px wide tip: clutter pens read
+        # 0.6-1.0 % short), and the rectangle rests on that end: there, in the second pass
+        # (whose points are already smooth, and whose turning is the edge's own), it is
+        # smoothed less
+        tip = _tip_weight(pts)
+        tip[failed] = 0.0
+        if tip.any():
+            less = _smooth_closed(raw, TIP_SMOOTH_FRACTION * OFFSET_SMOOTH_POINTS)
+            once = once + tip[:, None] * (less - once)
     shrink = once - _smooth_closed(once, OFFSET_SMOOTH_POINTS)
     # curvature from the turning of the outline over +-3 points: corners turn fast
     t = np.roll(once, -3, axis=0) - np.roll(once, 3, axis=0)
@@ -2003,6 +2023,18 @@ def refine_outline(
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
     return refined, width
+
+
+def _tip_weight(pts: FloatArray) -> np.ndarray:
+    """Per point of a closed outline, 0-1: how much it lies on an end that turns round within
+    a few px (see ``TIP_TURN_RAD``), spread ``TIP_HALF_POINTS`` points either side."""
+    chord = np.roll(pts, -1, axis=0) - np.roll(pts, 1, axis=0)
+    ang = np.arctan2(chord[:, 1], chord[:, 0])
+    h = TIP_HALF_POINTS
+    turn = np.abs((np.roll(ang, -h) - np.roll(ang, h) + np.pi) % (2 * np.pi) - np.pi)
+    lo, hi = TIP_TURN_RAD
+    w = np.clip((turn - lo) / (hi - lo), 0.0, 1.0)
+    return np.asarray(_circular_windows(w, h).max(axis=1))
 
 
 def _cut_small_loops(pts: FloatArray, max_points: int) -> FloatArray:
