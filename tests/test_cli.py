@@ -286,3 +286,19 @@ def test_an_objects_flags_are_said_in_words_on_its_annotated_label():
     one = replace(m, objects=(o,))
     two = replace(m, objects=(flagged,))
     assert not np.array_equal(annotate(image, one), annotate(image, two))
+
+
+def test_the_table_shows_every_flag_whole_and_the_lens_warning(tmp_path):
+    """lens 60003 (a barrel lens its marker shows too weakly to correct): each object's
+    flags, lens_uncorrected among them, are in the table whole (not cut to fit 80 columns),
+    and the warning that says how far off the worst may read follows the table."""
+    from photoruler.synth import save_scene
+
+    image, truth, scene = rendered(60003, "lens")
+    png, _ = save_scene(tmp_path / "lens", image, truth)
+    r = run(
+        ["measure", str(png), "--marker-size", str(scene.markers[0].size_mm)], terminal_width=80
+    )
+    assert r.exit_code == 0, r.stderr
+    assert r.stdout.count("lens_uncorrected") == 4 and "…" not in r.stdout
+    assert "warning: the lens may distort" in r.stdout + r.stderr

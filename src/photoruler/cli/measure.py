@@ -159,7 +159,10 @@ def print_table(m: Measurement, units: str) -> None:
         "angle °",
         "notes",
     ):
-        t.add_column(col, justify="right" if col != "notes" else "left")
+        if col == "notes":  # the longest flag whole (ambiguous_rectangle), not cut short
+            t.add_column(col, justify="left", min_width=19)
+        else:
+            t.add_column(col, justify="right")
     for o in m.objects:
         pm = ""
         if o.sigma_mm is not None:
