@@ -171,21 +171,15 @@ def measure_image(
         search_polygon_mm=search,
     )
     clock.lap("segment")
-    objects = measure_objects(regions, plane, heights_mm=opts.object_height_mm)
+    heights = opts.object_height_mm
+    objects = measure_objects(regions, plane, heights_mm=heights)
     lens_mm = None
     if lens_plane is not None:  # each object's length and width moved by that k1 change
-        moved = measure_objects(regions, lens_plane, heights_mm=opts.object_height_mm)
-        lens_mm = {
-            o.id: (abs(o.length_mm - b.length_mm), abs(o.width_mm - b.width_mm))
-            for o, b in zip(objects, moved, strict=True)
-        }
+        moved = _moved_by(objects, measure_objects(regions, lens_plane, heights_mm=heights))
+        lens_mm = {i: (abs(dl), abs(dw)) for i, (dl, dw, _) in moved.items()}
     lens_bias_mm = None
     if bound_plane is not None:  # signed: what the strongest possible k1 would change
-        moved = measure_objects(regions, bound_plane, heights_mm=opts.object_height_mm)
-        lens_bias_mm = {
-            o.id: (b.length_mm - o.length_mm, b.width_mm - o.width_mm, b.area_mm2 - o.area_mm2)
-            for o, b in zip(objects, moved, strict=True)
-        }
+        lens_bias_mm = _moved_by(objects, measure_objects(regions, bound_plane, heights_mm=heights))
     clock.lap("measure")
     marker_edge_px = (
         marker_edge_width_px(pyramid, plane, working_size_px=opts.working_size_px)
@@ -218,6 +212,17 @@ def measure_image(
         stage_seconds=tuple(clock.laps),
         lens=lens,
     )
+
+
+def _moved_by(
+    objects: list[ObjectMeasurement], moved: list[ObjectMeasurement]
+) -> dict[int, tuple[float, float, float]]:
+    """Per object id, the signed change in (length, width, area) from ``objects`` to the same
+    regions measured on another plane (``moved``)."""
+    return {
+        o.id: (b.length_mm - o.length_mm, b.width_mm - o.width_mm, b.area_mm2 - o.area_mm2)
+        for o, b in zip(objects, moved, strict=True)
+    }
 
 
 def _lens_warning(lens: LensEstimate, k1_rel_sigma: float) -> str:
