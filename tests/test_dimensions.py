@@ -79,6 +79,33 @@ def test_footprint_outline_refuses_a_height_above_the_camera() -> None:
         footprint_outline(sq, np.array([0.0, 0.0, 100.0]), 150.0, tolerance_mm=0.01)
 
 
+def test_a_box_whose_rectangle_slides_along_a_flat_valley_is_flagged_and_covered() -> None:
+    """thick 40019: an 18 mm box whose visible outline's enclosing rectangles stay within 1 %
+    of the least area from 43.5 x 28.4 to 47.1 x 26.2 mm. The truth's minimum lies at one
+    end, the measured outline's at the other (+9 % long, -8 % wide); no two minima with a
+    bump between, but a flat valley: flagged, and the truth inside the 95 % intervals."""
+    image, truth, scene = rendered(40019, "thick")
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=image, exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+    )
+    pairs = {p[0].name: p[1] for p in match(truth.objects, m.objects)}
+    t = next(o for o in truth.objects if o.name == "saturated_rounded_rect")
+    o = pairs["saturated_rounded_rect"]
+    assert o is not None and o.sigma_mm is not None and o.rival_rect_mm is not None
+    assert "ambiguous_rectangle" in o.flags
+    assert abs(o.length_mm - t.visible.length_mm) > 0.05 * t.visible.length_mm
+    assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+    assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+    assert min(abs(v - t.visible.length_mm) for v in (o.length_mm, o.rival_rect_mm[0])) < 1.0
+    # the two plain boxes beside it are no valley
+    assert all(
+        pairs[n] is not None and pairs[n].rival_rect_mm is None for n in pairs if n != t.name
+    )
+
+
 def test_a_box_whose_outline_fits_two_rectangles_is_flagged_and_its_interval_holds_both() -> None:
     """thick 1003: a box seen at 44 degrees, its hexagonal outline 53.5 x 46.3 mm by its
     min-area rectangle; the measured outline's minimum is the rival one, 68.9 x 35.1 (2.6 %

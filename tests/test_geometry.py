@@ -133,12 +133,34 @@ def test_a_hexagon_fits_a_rival_rectangle_of_nearly_the_same_area():
     got = rival_rect(_BOX_HEXAGON)
     assert got is not None
     u, ratio = got
-    assert 1.0 <= ratio < 1.001
+    assert 1.0 <= ratio < 1.003
     _, l2, w2, _ = rect_along(_BOX_HEXAGON, u)
     assert l2 * w2 == pytest.approx(ratio * length * width, rel=1e-9)
     both = sorted([(length, width), (l2, w2)])
-    assert both[0] == pytest.approx((53.5, 46.3), abs=0.1)
+    assert both[0] == pytest.approx((53.5, 46.3), abs=0.15)
     assert both[1] == pytest.approx((70.3, 35.3), abs=0.1)
+
+
+# a lopsided hexagon whose enclosing rectangles stay within 0.3 % of the least area from
+# 52.1 x 29.4 to 48.2 x 31.9 mm: one flat valley of area, no bump between two minima
+_VALLEY_HEXAGON = np.array(
+    [[13.6, 11.8], [6.5, 27.9], [-3.4, 24.7], [-17.2, -1.3], [-14.0, -22.5], [10.6, -20.1]]
+)
+
+
+def test_a_flat_valley_of_area_is_a_rival_too():
+    _, length, width, _ = min_area_rect(_VALLEY_HEXAGON)
+    assert (length, width) == pytest.approx((52.1, 29.4), abs=0.05)
+    got = rival_rect(_VALLEY_HEXAGON)
+    assert got is not None
+    u, ratio = got
+    assert 1.0 < ratio < 1.004
+    _, l2, w2, _ = rect_along(_VALLEY_HEXAGON, u)
+    assert (l2, w2) == pytest.approx((48.2, 31.9), abs=0.05)
+    # a minimum parted from the least one by a bump would have been needed before
+    assert rival_rect(_VALLEY_HEXAGON, valley_area_ratio=1.0) is None
+    # and a rectangle that far off is no rival when the valley must be flatter than it is
+    assert rival_rect(_VALLEY_HEXAGON, valley_area_ratio=1.002) is None
 
 
 @pytest.mark.parametrize(

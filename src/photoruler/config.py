@@ -25,6 +25,10 @@ SMALL_MARKER_PX = 60.0
 # geometry.rival_rect): on the benchmark's scenes a box seen at an angle, whose two
 # rectangles differed by 2.6 % in area, read the other one (thick 1003, +29 % long)
 RIVAL_RECT_AREA_FRACTION = 0.03
+# ... and so does any orientation within this fraction, where the area runs along a flat
+# valley instead of a second minimum (thick 40019: within 1 % from 43.5 x 28.4 to 47.1 x 26.2
+# mm; the truth's minimum at one end, the measured one at the other)
+RIVAL_RECT_VALLEY_FRACTION = 0.01
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
 # an outline whose edge is this many times wider than the markers' printed edge is soft: it

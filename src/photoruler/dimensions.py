@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .config import RIVAL_RECT_AREA_FRACTION
+from .config import RIVAL_RECT_AREA_FRACTION, RIVAL_RECT_VALLEY_FRACTION
 from .errors import ConfigError
 from .geometry import (
     STRAIGHT_BAND_PX,
@@ -153,9 +153,13 @@ def measure_region(
     flags = ["touches_border"] if r.touches_border else []
     # a rectangle nearly as small in another orientation: which one is the minimum turns on
     # the outline's noise (a box seen at an angle: a hexagon)
-    rival = rival_rect(shape_mm)
+    rival = rival_rect(
+        shape_mm,
+        max_area_ratio=1.0 + RIVAL_RECT_AREA_FRACTION,
+        valley_area_ratio=1.0 + RIVAL_RECT_VALLEY_FRACTION,
+    )
     rival_mm = None
-    if rival is not None and rival[1] <= 1.0 + RIVAL_RECT_AREA_FRACTION:
+    if rival is not None:
         _, rival_l, rival_w, _ = rect_along(shape_mm, rival[0], straight_band=band_mm)
         rival_mm = (rival_l, rival_w)
         flags.append("ambiguous_rectangle")

@@ -131,21 +131,33 @@ def rect_along(
 
 
 def rival_rect(
-    points: FloatArray, *, min_change: float = 0.05, min_bump: float = 0.02
+    points: FloatArray,
+    *,
+    max_area_ratio: float = 1.03,
+    valley_area_ratio: float = 1.01,
+    min_change: float = 0.05,
+    min_bump: float = 0.02,
 ) -> tuple[FloatArray, float] | None:
-    """The best enclosing rectangle in another orientation than the minimum-area one.
+    """The enclosing rectangle, nearly as small as the minimum-area one, whose length or
+    width differs most from it (by more than ``min_change``).
 
     A hexagonal outline (a box seen at an angle) or a lopsided one can fit two rectangles
     of nearly the same area in orientations far apart: which one is the minimum then turns
     on a fraction of a pixel, and length and width jump between them. Over the rotating
-    calipers' orientations (each hull edge's, modulo 90 degrees), the area is smooth near its
-    minimum; a rival is another local minimum, parted from the minimum by orientations whose
-    area is at least ``min_bump`` above the rival's (either way round), with a length or
-    width more than ``min_change`` off the minimum's.
+    calipers' orientations (each hull edge's, modulo 90 degrees: where a minimum-area
+    rectangle lies, however the outline's noise falls), a rival is either
+
+    - another local minimum of area at most ``max_area_ratio`` times the minimum's, parted
+      from it by orientations whose area is at least ``min_bump`` above the rival's (either
+      way round): two rectangles (thick 1003's box, 2.6 % apart in area);
+    - or any orientation of area at most ``valley_area_ratio`` times the minimum's: a flat
+      valley of area, along which the minimum slides with the outline's noise (thick 40019's
+      box: within 1 % of its least area from 10 to 26 degrees, 43.5 x 28.4 mm at one end and
+      47.1 x 26.2 at the other; the truth lay at one end, the measurement at the other).
 
     Returns:
-        (unit vector along one of its sides, area / the minimum's area) of the rival of
-        least area (:func:`rect_along` gives its sides); None when there is none.
+        (unit vector along one of its sides, area / the minimum's area) of the rival
+        (:func:`rect_along` gives its sides); None when there is none.
     """
     hull = convex_hull(points)
     if len(hull) < 3:
@@ -170,21 +182,19 @@ def rival_rect(
     k = int(np.flatnonzero(on_edge)[np.argmin(area[on_edge])])
     if area[k] <= 0:
         return None
-    best = None
-    for j in np.flatnonzero(on_edge):
-        if j == k or area[j] > area[(j - 1) % n] or area[j] > area[(j + 1) % n]:
-            continue  # not a local minimum
-        if abs(length[j] - length[k]) <= min_change * length[k] and (
-            abs(width[j] - width[k]) <= min_change * width[k]
-        ):
-            continue  # the same rectangle, or nearly
-        a, b = (int(j), k) if j < k else (k, int(j))
-        one_way = area[a : b + 1].max()
-        other_way = max(area[b:].max(), area[: a + 1].max())
-        if min(one_way, other_way) < (1.0 + min_bump) * area[j]:
-            continue  # no bump between: the minimum's own basin
-        if best is None or area[j] < area[best]:
-            best = j
+    change = np.maximum(np.abs(length / length[k] - 1.0), np.abs(width / width[k] - 1.0))
+    best, best_change = None, min_change
+    for j in np.flatnonzero(on_edge & (change > min_change) & (area <= max_area_ratio * area[k])):
+        if area[j] > valley_area_ratio * area[k]:  # only a minimum of its own may rival
+            if area[j] > area[(j - 1) % n] or area[j] > area[(j + 1) % n]:
+                continue  # not a local minimum
+            a, b = (int(j), k) if j < k else (k, int(j))
+            one_way = area[a : b + 1].max()
+            other_way = max(area[b:].max(), area[: a + 1].max())
+            if min(one_way, other_way) < (1.0 + min_bump) * area[j]:
+                continue  # no bump between: the minimum's own basin
+        if change[j] > best_change:
+            best, best_change = int(j), float(change[j])
     if best is None:
         return None
     return us[best], float(area[best] / area[k])
