@@ -291,7 +291,9 @@ def test_an_objects_flags_are_said_in_words_on_its_annotated_label():
 def test_the_table_shows_every_flag_whole_and_the_lens_warning(tmp_path):
     """lens 60003 (a barrel lens its marker shows too weakly to correct): each object's
     flags, lens_uncorrected among them, are in the table whole (not cut to fit 80 columns),
-    and the warning that says how far off the worst may read follows the table."""
+    and the warning that says how far off the worst may read follows the table. Object 2's
+    ambiguous_rectangle comes first, its comma after it: the column fits the two ("…" cut
+    it when the column was only as wide as the name)."""
     from photoruler.synth import save_scene
 
     image, truth, scene = rendered(60003, "lens")
@@ -301,4 +303,5 @@ def test_the_table_shows_every_flag_whole_and_the_lens_warning(tmp_path):
     )
     assert r.exit_code == 0, r.stderr
     assert r.stdout.count("lens_uncorrected") == 4 and "…" not in r.stdout
+    assert "ambiguous_rectangle," in r.stdout
     assert "warning: the lens may distort" in r.stdout + r.stderr

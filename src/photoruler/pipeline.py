@@ -325,7 +325,7 @@ def _judge(
                 f"object {o.id} fits two rectangles of nearly the same area, "
                 f"{o.length_mm:.1f} x {o.width_mm:.1f} mm (reported) and "
                 f"{o.rival_rect_mm[0]:.1f} x {o.rival_rect_mm[1]:.1f} mm: its length and width "
-                "may be either (its area and Feret diameters are not ambiguous)"
+                "may be either, or between them (its area and Feret diameters are not ambiguous)"
             )
         softness = o.edge_sharpness_px / marker_edge_px if marker_edge_px else 0.0
         soft = softness > SOFT_OUTLINE_RATIO

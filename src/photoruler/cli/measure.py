@@ -159,8 +159,9 @@ def print_table(m: Measurement, units: str) -> None:
         "angle °",
         "notes",
     ):
-        if col == "notes":  # the longest flag whole (ambiguous_rectangle), not cut short
-            t.add_column(col, justify="left", min_width=19)
+        if col == "notes":  # each flag whole, its comma too (rich wraps after it), not cut
+            flag_px = max((len(f) + 1 for o in m.objects for f in o.flags), default=0)
+            t.add_column(col, justify="left", min_width=max(len(col), flag_px))
         else:
             t.add_column(col, justify="right")
     for o in m.objects:
