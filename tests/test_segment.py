@@ -726,6 +726,47 @@ def test_a_faint_outline_kept_coarse_has_error_bars_of_a_working_px() -> None:
     assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
 
 
+@pytest.mark.parametrize(
+    ("seed", "name"), [(50009, "light_grey_rect"), (1012, "light_grey_rounded_rect")]
+)
+def test_a_faint_outline_whose_points_follow_noise_is_kept_coarse_and_flagged(
+    seed: int, name: str
+) -> None:
+    """Shadows 50009 and 1012: a light-grey box, its edge 13-15 levels above the paper, beside
+    its own shadow. Its refined points scatter about their neighbours by 0.3 of the edge's
+    width and its outline wobbled by a few px: +9.8 and +7.7 % wide, 10 and 9 standard errors
+    out, with no flag. Kept coarse, it is flagged soft and its 95 % intervals hold the truth;
+    the other objects of the photo keep their crisp outlines, within 0.5 %."""
+    truth, m = _measured(seed, "shadows")
+    for t, o, _ in match([t for t in truth.objects if not t.touches_border], m.objects):
+        assert o is not None and o.sigma_mm is not None, t.name
+        assert ("soft_outline" in o.flags) is (t.name == name), t.name
+        if t.name == name:
+            assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm
+            assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+        else:
+            assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.005), t.name
+            assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.005), t.name
+
+
+def test_only_a_faint_outline_that_scatters_counts_as_following_noise() -> None:
+    n = 200
+    rng = np.random.default_rng(3)
+    wave = 2.0 * np.sin(np.linspace(0.0, 2.0 * np.pi, n, endpoint=False))  # a real bulge
+    good = np.ones(n, bool)
+    width = np.full(n, 1.0)
+    noisy = wave + rng.normal(0.0, 0.4, n)
+    smooth = wave + rng.normal(0.0, 0.05, n)
+    faint, strong = np.full(n, 0.08), np.full(n, 0.5)
+    assert seg._faint_and_noisy(noisy, good, width, faint)
+    assert not seg._faint_and_noisy(smooth, good, width, faint)  # faint, but on its edge
+    assert not seg._faint_and_noisy(noisy, good, width, strong)  # a contrasty edge's corners
+    assert not seg._faint_and_noisy(noisy, good, np.full(n, 4.0), faint)  # a blur that wide
+    few = np.zeros(n, bool)
+    few[:10] = True
+    assert not seg._faint_and_noisy(noisy, few, width, faint)
+
+
 def test_the_markers_edge_width_follows_the_photos_blur() -> None:
     """The markers' printed edge is as sharp as the photo: as wide as crisp objects' outlines,
     and still so when the whole photo is blurred (a Gaussian of sigma 2 px), so that a

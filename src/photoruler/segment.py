@@ -126,6 +126,16 @@ OUTER_MIN_RISE_FRACTION = 0.5
 # bright as the paper beside it, found by its faint outline) is not refined: the coarse outline
 # is moved in by COARSE_INSET_WORKING_PX, the edge band's usual width (see above)
 REFINE_MIN_GOOD_FRACTION = 0.25
+# ... and so is a faint outline whose edge points follow noise: its median contrast under
+# FAINT_EDGE_MAX_CONTRAST (log units: ~13 % against the paper) and its points scattered about
+# their neighbours by more than FAINT_EDGE_MIN_SCATTER of the edge's own width. Over seeds
+# 1000+ to 60000+ (2505 objects), 53 outlines are that faint; 18 of them scatter more, among
+# them a light-grey box beside its own shadow (shadows 50009, 1012; its edge 13-15 levels
+# above the paper, scatter 0.29-0.30) whose refined outline wobbled by a few px: +8-10 % wide,
+# 9-10 standard errors out, no flag. (Contrasty outlines scatter as much at corners and on
+# small objects, 0.24 at their 90th percentile, and their edges are right: no test of them.)
+FAINT_EDGE_MAX_CONTRAST = 0.13
+FAINT_EDGE_MIN_SCATTER = 0.19
 COARSE_INSET_WORKING_PX = 1.0
 # Such an outline is good to about a working px, not to a fraction of the edge's blur: the edge
 # width it is given makes the uncertainty stage (an edge located to 0.4 of its width) read it so
@@ -1961,10 +1971,12 @@ def refine_outline(
     if good.sum() >= 2 * WILD_HALF_POINTS + 1:
         ref = _circular_median(offset, WILD_HALF_POINTS, skip_nan=True)
         good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
-    if good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
-        # too faint to refine (an object nearly as bright as the paper beside it): the coarse
-        # outline, moved in by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX);
-        # in the second pass, the first pass's outline stands
+    faint = from_coarse and _faint_and_noisy(offset, good, width, np.abs(rel[rows, ch]))
+    if faint or good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
+        # too faint to refine (an object nearly as bright as the paper beside it, or its
+        # points following noise: see FAINT_EDGE_MAX_CONTRAST): the coarse outline, moved in
+        # by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX); in the second
+        # pass, the first pass's outline stands
         sharp_coarse = np.full(n, COARSE_EDGE_WIDTH_WORKING_PX * scale)
         if not from_coarse:
             return np.asarray(pts_px, float), sharp_coarse
@@ -2023,6 +2035,22 @@ def refine_outline(
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
     return refined, width
+
+
+def _faint_and_noisy(
+    offset: np.ndarray, good: np.ndarray, width: np.ndarray, contrast_log: np.ndarray
+) -> bool:
+    """Whether a first pass's edge points follow noise on a faint outline: its median
+    contrast (``contrast_log``, per point) under ``FAINT_EDGE_MAX_CONTRAST`` and its points
+    scattered about their neighbours (the robust sigma of each offset less the median of the
+    +-5 around it) by more than ``FAINT_EDGE_MIN_SCATTER`` of the edge's own median width."""
+    if good.sum() < 11:
+        return False
+    if float(np.median(contrast_log[good])) >= FAINT_EDGE_MAX_CONTRAST:
+        return False
+    d = (offset - _circular_median(offset, 5, skip_nan=True))[good]
+    scatter = 1.4826 * float(np.median(np.abs(d - np.median(d))))
+    return scatter > FAINT_EDGE_MIN_SCATTER * max(float(np.nanmedian(width[good])), 1e-6)
 
 
 def _tip_weight(pts: FloatArray) -> np.ndarray:
