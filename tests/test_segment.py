@@ -729,14 +729,15 @@ def test_a_faint_outline_kept_coarse_has_error_bars_of_a_working_px() -> None:
 @pytest.mark.parametrize(
     ("seed", "name"), [(50009, "light_grey_rect"), (1012, "light_grey_rounded_rect")]
 )
-def test_a_faint_outline_whose_points_follow_noise_is_kept_coarse_and_flagged(
+def test_a_faint_outline_whose_points_follow_noise_is_flagged_and_covered(
     seed: int, name: str
 ) -> None:
     """Shadows 50009 and 1012: a light-grey box, its edge 13-15 levels above the paper, beside
     its own shadow. Its refined points scatter about their neighbours by 0.3 of the edge's
-    width and its outline wobbled by a few px: +9.8 and +7.7 % wide, 10 and 9 standard errors
-    out, with no flag. Kept coarse, it is flagged soft and its 95 % intervals hold the truth;
-    the other objects of the photo keep their crisp outlines, within 0.5 %."""
+    width and its outline wobbles by a few px: +9.8 and +7.7 % wide, 10 and 9 standard errors
+    out, with no flag. Good to about a working px, as a coarse outline is, it is flagged soft
+    and its 95 % intervals hold the truth; the other objects of the photo keep their crisp
+    outlines, within 0.5 %."""
     truth, m = _measured(seed, "shadows")
     for t, o, _ in match([t for t in truth.objects if not t.touches_border], m.objects):
         assert o is not None and o.sigma_mm is not None, t.name

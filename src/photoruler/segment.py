@@ -126,9 +126,11 @@ OUTER_MIN_RISE_FRACTION = 0.5
 # bright as the paper beside it, found by its faint outline) is not refined: the coarse outline
 # is moved in by COARSE_INSET_WORKING_PX, the edge band's usual width (see above)
 REFINE_MIN_GOOD_FRACTION = 0.25
-# ... and so is a faint outline whose edge points follow noise: its median contrast under
-# FAINT_EDGE_MAX_CONTRAST (log units: ~13 % against the paper) and its points scattered about
-# their neighbours by more than FAINT_EDGE_MIN_SCATTER of the edge's own width. Over seeds
+# A faint outline whose edge points follow noise is good only to about a working px too (its
+# edge width is set so, see COARSE_EDGE_WIDTH_WORKING_PX, and it is flagged soft): its median
+# contrast under FAINT_EDGE_MAX_CONTRAST (log units: ~13 % against the paper) and its points
+# scattered about their neighbours by more than FAINT_EDGE_MIN_SCATTER of the edge's own
+# width; its refined points stand, as good as the coarse outline's on the whole. Over seeds
 # 1000+ to 60000+ (2505 objects), 53 outlines are that faint; 18 of them scatter more, among
 # them a light-grey box beside its own shadow (shadows 50009, 1012; its edge 13-15 levels
 # above the paper, scatter 0.29-0.30) whose refined outline wobbled by a few px: +8-10 % wide,
@@ -1971,12 +1973,10 @@ def refine_outline(
     if good.sum() >= 2 * WILD_HALF_POINTS + 1:
         ref = _circular_median(offset, WILD_HALF_POINTS, skip_nan=True)
         good &= ~(offset - ref > WILD_OFFSET_WORKING_PX * scale)
-    faint = from_coarse and _faint_and_noisy(offset, good, width, np.abs(rel[rows, ch]))
-    if faint or good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
-        # too faint to refine (an object nearly as bright as the paper beside it, or its
-        # points following noise: see FAINT_EDGE_MAX_CONTRAST): the coarse outline, moved in
-        # by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX); in the second
-        # pass, the first pass's outline stands
+    if good.sum() < max(3, REFINE_MIN_GOOD_FRACTION * n):
+        # too faint to refine (an object nearly as bright as the paper beside it): the coarse
+        # outline, moved in by the edge band's usual width (see COARSE_EDGE_WIDTH_WORKING_PX);
+        # in the second pass, the first pass's outline stands
         sharp_coarse = np.full(n, COARSE_EDGE_WIDTH_WORKING_PX * scale)
         if not from_coarse:
             return np.asarray(pts_px, float), sharp_coarse
@@ -1984,6 +1984,7 @@ def refine_outline(
     # fill failed points from their neighbours (circularly)
     idx = np.arange(n)
     failed = ~good
+    offset_raw = offset
     offset = np.interp(idx, idx[good], offset[good], period=n)
     # The min-area rectangle and the Feret diameters rest on the outline's extreme points, so
     # per-point noise would read as extra size: wild points are pulled back to their
@@ -2034,6 +2035,10 @@ def refine_outline(
     gain2 = np.clip((far - r_min) / r_min, 0.0, 1.0)
     refined = once + gain[:, None] * shrink
     refined = refined + gain2[:, None] * (strong - refined)
+    if from_coarse and _faint_and_noisy(offset_raw, good, width, np.abs(rel[rows, ch])):
+        # its points follow noise (see FAINT_EDGE_MAX_CONTRAST): the outline stands, good to
+        # about a working px as a coarse one is (see COARSE_EDGE_WIDTH_WORKING_PX)
+        width = np.full(n, COARSE_EDGE_WIDTH_WORKING_PX * scale)
     return refined, width
 
 
