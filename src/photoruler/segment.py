@@ -135,7 +135,7 @@ REFINE_MIN_GOOD_FRACTION = 0.25
 # them a light-grey box beside its own shadow (shadows 50009, 1012; its edge 13-15 levels
 # above the paper, scatter 0.29-0.30) whose refined outline wobbled by a few px: +8-10 % wide,
 # 9-10 standard errors out, no flag. (Contrasty outlines scatter as much at corners and on
-# small objects, 0.24 at their 90th percentile, and their edges are right: no test of them.)
+# small objects, 0.24 at their 90th percentile, with their edges right: hence the contrast.)
 FAINT_EDGE_MAX_CONTRAST = 0.13
 FAINT_EDGE_MIN_SCATTER = 0.19
 COARSE_INSET_WORKING_PX = 1.0
