@@ -25,6 +25,23 @@ def rendered(seed: int, category: str, size: tuple[int, int] | None = None):  # 
     return image, truth, scene
 
 
+def measured_as_phone(seed: int, category: str):  # type: ignore[no-untyped-def]
+    """(truth, measurement) of a seeded scene measured as a phone photo is: with the 35 mm
+    equivalent focal length in its EXIF, against its reference marker."""
+    import photoruler
+    from photoruler.synth import phone_exif
+    from photoruler.types import LoadedImage
+
+    image, truth, scene = rendered(seed, category)
+    mk = scene.markers[0]
+    m = photoruler.measure(
+        LoadedImage(pixels=np.ascontiguousarray(image), exif=phone_exif(scene.camera)),
+        marker_size_mm=mk.size_mm,
+        dictionary=mk.dictionary,
+    )
+    return truth, m
+
+
 @lru_cache(maxsize=1)
 def demo():  # type: ignore[no-untyped-def]
     """The built-in demo scene, rendered once."""

@@ -6,14 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import photoruler
-from conftest import match, rendered
+from conftest import match, measured_as_phone
 from photoruler.dimensions import footprint_from_outline, footprint_outline
 from photoruler.errors import ConfigError
 from photoruler.geometry import convex_hull, min_area_rect, project_from_height
 from photoruler.report.json_report import object_dict
-from photoruler.synth import phone_exif
-from photoruler.types import LoadedImage
 
 
 def _dense(poly: np.ndarray, step: float) -> np.ndarray:
@@ -84,13 +81,7 @@ def test_a_box_whose_rectangle_slides_along_a_flat_valley_is_flagged_and_covered
     of the least area from 43.5 x 28.4 to 47.1 x 26.2 mm. The truth's minimum lies at one
     end, the measured outline's at the other (+9 % long, -8 % wide); no two minima with a
     bump between, but a flat valley: flagged, and the truth inside the 95 % intervals."""
-    image, truth, scene = rendered(40019, "thick")
-    mk = scene.markers[0]
-    m = photoruler.measure(
-        LoadedImage(pixels=image, exif=phone_exif(scene.camera)),
-        marker_size_mm=mk.size_mm,
-        dictionary=mk.dictionary,
-    )
+    truth, m = measured_as_phone(40019, "thick")
     pairs = {p[0].name: p[1] for p in match(truth.objects, m.objects)}
     t = next(o for o in truth.objects if o.name == "saturated_rounded_rect")
     o = pairs["saturated_rounded_rect"]
@@ -111,13 +102,7 @@ def test_a_box_whose_outline_fits_two_rectangles_is_flagged_and_its_interval_hol
     min-area rectangle; the measured outline's minimum is the rival one, 68.9 x 35.1 (2.6 %
     less area on it). Flagged, warned, and the truth inside the 95 % intervals; the JSON
     carries the rival."""
-    image, truth, scene = rendered(1003, "thick")
-    mk = scene.markers[0]
-    m = photoruler.measure(
-        LoadedImage(pixels=image, exif=phone_exif(scene.camera)),
-        marker_size_mm=mk.size_mm,
-        dictionary=mk.dictionary,
-    )
+    truth, m = measured_as_phone(1003, "thick")
     ((t, o, _),) = [p for p in match(truth.objects, m.objects) if p[0].name == "black_rect"]
     assert o is not None and o.sigma_mm is not None and o.rival_rect_mm is not None
     assert "ambiguous_rectangle" in o.flags

@@ -8,6 +8,7 @@ import pytest
 
 import photoruler
 from conftest import match, rendered
+from conftest import measured_as_phone as _measured
 from photoruler import segment as seg
 from photoruler.report.annotate import object_label
 from photoruler.synth import phone_exif
@@ -136,17 +137,6 @@ def test_a_small_loop_of_an_outline_is_cut_off_and_a_clean_outline_is_kept() -> 
     assert np.array_equal(seg._cut_small_loops(rect, seg.LOOP_MAX_POINTS), rect)
     pen = np.stack([60 * np.cos(t[::4]), 4 * np.sin(t[::4])], axis=1)
     assert np.array_equal(seg._cut_small_loops(pen, seg.LOOP_MAX_POINTS), pen)
-
-
-def _measured(seed: int, category: str):  # type: ignore[no-untyped-def]
-    image, truth, scene = rendered(seed, category)
-    mk = scene.markers[0]
-    m = photoruler.measure(
-        LoadedImage(pixels=np.ascontiguousarray(image), exif=phone_exif(scene.camera)),
-        marker_size_mm=mk.size_mm,
-        dictionary=mk.dictionary,
-    )
-    return truth, m
 
 
 @pytest.mark.parametrize(
