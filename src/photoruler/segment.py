@@ -130,12 +130,11 @@ REFINE_MIN_GOOD_FRACTION = 0.25
 # edge width is set so, see COARSE_EDGE_WIDTH_WORKING_PX, and it is flagged soft): its median
 # contrast under FAINT_EDGE_MAX_CONTRAST (log units: ~13 % against the paper) and its points
 # scattered about their neighbours by more than FAINT_EDGE_MIN_SCATTER of the edge's own
-# width; its refined points stand, as good as the coarse outline's on the whole. Over seeds
-# 1000+ to 60000+ (2505 objects), 53 outlines are that faint; 18 of them scatter more, among
-# them a light-grey box beside its own shadow (shadows 50009, 1012; its edge 13-15 levels
-# above the paper, scatter 0.29-0.30) whose refined outline wobbled by a few px: +8-10 % wide,
-# 9-10 standard errors out, no flag. (Contrasty outlines scatter as much at corners and on
-# small objects, 0.24 at their 90th percentile, with their edges right: hence the contrast.)
+# width; its refined points stand, as good as the coarse outline's on the whole. A light-grey
+# box beside its own shadow (shadows 50009, 1012: its edge 13-15 levels above the paper, its
+# points' scatter 0.3 of the edge's width) has a refined outline wobbling by a few px: +8-10 %
+# wide, 9-10 standard errors out, no flag before. Contrasty outlines can scatter as much at
+# corners and on small objects, with their edges right: hence the contrast limit.
 FAINT_EDGE_MAX_CONTRAST = 0.13
 FAINT_EDGE_MIN_SCATTER = 0.19
 COARSE_INSET_WORKING_PX = 1.0
