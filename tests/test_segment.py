@@ -828,6 +828,23 @@ def test_the_softest_stretch_is_the_widest_edge_over_an_eighth_of_the_outline() 
     assert seg.softest_stretch_px(np.full(n, 2.5), 1.5) == 2.5
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_the_largest_running_median_is_scipys_to_the_bit(seed: int) -> None:
+    """max_running_median is SciPy's circular median filter's maximum, exactly, on random
+    edge widths with ties and with windows from 3 values to more than the outline holds."""
+    from scipy.ndimage import median_filter
+
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        n = int(rng.integers(8, 300))
+        half = int(rng.integers(1, n // 2 + 1))
+        v = rng.gamma(2.0, 0.6, n)
+        if rng.random() < 0.5:  # coarse steps: many ties
+            v = np.round(v * 2) / 2
+        want = float(median_filter(v, size=2 * half + 1, mode="wrap").max())
+        assert seg.max_running_median(v, half) == want
+
+
 def test_an_outline_shorter_than_the_smoothing_kernel_is_smoothed_round_its_loop() -> None:
     """A small object on a coarse working copy has fewer outline points than the smoothing
     kernel is wide (this raised a broadcasting error with ``working_size_px=512``); each

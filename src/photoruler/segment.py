@@ -1895,11 +1895,37 @@ def softest_stretch_px(widths: np.ndarray, scale: float) -> float:
     med = median_edge_px(widths, scale)
     if len(widths) < 8:
         return med
-    from scipy.ndimage import median_filter  # a running median round the loop, in C
-
     w = np.where(np.isfinite(widths), widths, med)
     half = max(2, round(SOFT_STRETCH_FRACTION * len(w) / 2))
-    return float(np.max(median_filter(w, size=2 * half + 1, mode="wrap")))
+    return max_running_median(w, half)
+
+
+def max_running_median(v: np.ndarray, half: int) -> float:
+    """The largest of a closed sequence's running medians over ``2 half + 1`` values (each
+    window centred on one value, wrapping round: SciPy's ``median_filter(v, 2 half + 1,
+    mode="wrap").max()``, exactly, without importing scipy.ndimage, which costs a single
+    photo's measurement a quarter of a second).
+
+    A window's median is at least t when at least ``half + 1`` of its values are; that
+    count is a running sum, so the answer is found by bisection over the sorted values.
+    """
+    vals = np.asarray(v, dtype=np.float64)
+    n, k = len(vals), 2 * half + 1
+    ring = np.arange(-half, n + half) % n  # the values each window reaches, in a row
+
+    def some_median_reaches(t: float) -> bool:
+        c = np.concatenate(([0], np.cumsum(vals[ring] >= t)))
+        return bool(np.max(c[k:] - c[:-k]) >= half + 1)
+
+    levels = np.unique(vals)
+    lo, hi = 0, len(levels) - 1  # the smallest value always qualifies
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if some_median_reaches(float(levels[mid])):
+            lo = mid
+        else:
+            hi = mid - 1
+    return float(levels[lo])
 
 
 def refine_outline(
