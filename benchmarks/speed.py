@@ -3,6 +3,7 @@
     python benchmarks/speed.py                  # 3 synthesized 12 MP JPEG photos, 5 runs each
     python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
     python benchmarks/speed.py --working-size 512   # the segmentation on a smaller copy
+    python benchmarks/speed.py --cold 5             # also one photo in a fresh process, as a user waits
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
 photoruler's own loader (a JPEG straight into BGR by simplejpeg's libjpeg-turbo, EXIF
@@ -16,6 +17,12 @@ them alike; the table gives median seconds, and each as the median over runs of 
 multiple of that run's decoding. ``--keep-freed-memory`` first tunes glibc as the batch
 faces do for their workers (see ``photoruler.batch.keep_freed_memory``): decoding and
 measuring then reuse freed memory instead of page-faulting it in.
+
+``--cold N`` also times what a user waits for one photo: N fresh processes each (pinned to
+one core where the OS allows), in turn, of ``photoruler measure PHOTO --json`` (start-up,
+imports, decode, measurement and report), of the thesis method's script (Python, OpenCV and
+NumPy imports, decode, measurement) and of a bare decode (Python, simplejpeg import, decode);
+the table gives median wall seconds.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -67,6 +75,13 @@ def main() -> None:
         type=int,
         default=None,
         help="long side (px) of the segmentation's working copy (default: photoruler's own)",
+    )
+    ap.add_argument(
+        "--cold",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time one photo in N fresh processes each (CLI, thesis script, bare decode)",
     )
     args = ap.parse_args()
     if args.keep_freed_memory and not keep_freed_memory():
@@ -125,6 +140,59 @@ def main() -> None:
     for name in stages[0]:
         sec = statistics.median(st[name] for st in stages)
         print(f"| {name} | {sec:.3f} | {sec / d:.2f} |")
+    if args.cold:
+        _cold(tmp / "photo0.jpg", random_scene(500, "tilt_mid", image_size_px=(w, h)), args.cold)
+
+
+def _pin_to_one_core() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def _cold(path: Path, scene, runs: int) -> None:  # type: ignore[no-untyped-def]
+    """Wall seconds of one photo in fresh processes: the CLI, the thesis script, a decode."""
+    mk = scene.markers[0]
+    here = str(Path(__file__).resolve().parent)
+    commands = {
+        "photoruler measure PHOTO --json (CLI)": [
+            sys.executable,
+            "-m",
+            "photoruler",
+            "measure",
+            str(path),
+            "--marker-size",
+            str(mk.size_mm),
+            "--dict",
+            mk.dictionary,
+            "--json",
+        ],
+        "thesis method script": [
+            sys.executable,
+            "-c",
+            f"import sys; sys.path.insert(0, {here!r}); import cv2; "
+            "from thesis_method import thesis_measure_objects as t; "
+            f"t(cv2.imread({str(path)!r}), {mk.size_mm})",
+        ],
+        "decode only (Python + simplejpeg)": [
+            sys.executable,
+            "-c",
+            f"import simplejpeg; simplejpeg.decode_jpeg(open({str(path)!r}, 'rb').read(), "
+            "colorspace='BGR')",
+        ],
+    }
+    times: dict[str, list[float]] = {k: [] for k in commands}
+    for _ in range(runs):
+        for name, cmd in commands.items():  # in turn, as in the warm runs
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, preexec_fn=_pin_to_one_core)
+            times[name].append(time.perf_counter() - t0)
+    print()
+    print(f"One photo in a fresh process (wall seconds, median of {runs}, one core):")
+    print()
+    print("| command | seconds |")
+    print("|---|---|")
+    for name, ts in times.items():
+        print(f"| {name} | {statistics.median(ts):.2f} |")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
+import click
 import cv2
 import numpy as np
 import pytest
@@ -222,9 +225,32 @@ def test_demo_runs_and_refuses_a_foreign_folder(tmp_path):
 
 
 def test_every_command_has_help():
-    for cmd in cli.commands:
+    top = run(["--help"])
+    names = cli.list_commands(click.Context(cli))
+    assert set(names) == {"measure", "demo", "marker", "mat", "board", "calibrate"}
+    for cmd in names:
+        assert cmd in top.stdout
         r = run([cmd, "--help"])
         assert r.exit_code == 0 and "Usage:" in r.stdout, cmd
+
+
+def test_measuring_does_not_import_the_printables(tmp_path):
+    """Commands load when they run: measuring a photo skips the printables' PDF, SVG and font
+    code (and, in the measurement, scipy.ndimage), which a single photo's run would wait for."""
+    code = (
+        "import sys; from photoruler.cli import main\n"
+        "try:\n    main(['demo', '--out', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
+        "print('LOADED:', *(m for m in ('photoruler.printables', 'scipy.ndimage') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "demo-out")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert json.loads((tmp_path / "demo-out" / "measurement.json").read_text())["objects"]
+    assert out.stdout.splitlines()[-1] == "LOADED:", out.stdout[-300:]
 
 
 def test_exif_rotated_photo_reports_points_in_the_rotated_frame(tmp_path):

@@ -6,6 +6,7 @@ usable plane); 4 unreadable input; 5 no object found; 130 interrupted.
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import traceback
@@ -22,8 +23,31 @@ def one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+# each command's module, imported only when that command runs or help lists them (click's
+# "lazily loading subcommands"): ``measure`` then skips the printables' PDF, SVG and font
+# imports, a twentieth of a single photo's run
+_COMMANDS = {
+    "measure": "measure",
+    "demo": "demo",
+    "marker": "printables",
+    "mat": "printables",
+    "board": "printables",
+    "calibrate": "calibrate",
+}
+
+
 class PhotorulerGroup(click.Group):
-    """A click group whose every failure is reported as one ``Error: ...`` line."""
+    """A click group whose every failure is reported as one ``Error: ...`` line, and whose
+    commands are imported when first asked for."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*super().list_commands(ctx), *_COMMANDS})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.commands and cmd_name in _COMMANDS:
+            module = importlib.import_module(f"{__name__}.{_COMMANDS[cmd_name]}")
+            self.add_command(getattr(module, cmd_name))
+        return super().get_command(ctx, cmd_name)
 
     def main(
         self,
@@ -94,18 +118,3 @@ def cli(debug: bool) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``photoruler`` command."""
     cli.main(args=argv)
-
-
-from .demo import demo  # noqa: E402
-from .measure import measure  # noqa: E402
-
-cli.add_command(measure)
-cli.add_command(demo)
-from .printables import board, marker, mat  # noqa: E402
-
-cli.add_command(marker)
-cli.add_command(mat)
-cli.add_command(board)
-from .calibrate import calibrate  # noqa: E402
-
-cli.add_command(calibrate)
