@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -170,6 +171,37 @@ def _count_thick(truth, m) -> None:  # type: ignore[no-untyped-def]
             c[1] += 1
 
 
+SHEET_FLAGS: dict[str, list[int]] = {}
+
+
+def _count_sheet_edge(truth, m) -> None:  # type: ignore[no-untyped-def]
+    """Tally the 'sheet_edge' flag on the objects lying across the sheet's edge (part of the
+    visible outline beyond the sheet) and on those wholly on it; the former also when missed."""
+    if truth.sheet_corners_mm is None:
+        return
+    sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
+    objs = [t for t in truth.objects if not t.touches_border]
+    pairs, _ = _match(
+        objs,
+        [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects] if m is not None else [],
+        "visible",
+        truth.camera,
+    )
+    found = {id(t): r for t, r in pairs}
+    for t in objs:
+        beyond = any(
+            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
+            for x, y in np.asarray(t.visible.outline_mm, float)
+        )
+        key = "objects lying across the sheet's edge" if beyond else "objects wholly on the sheet"
+        c = SHEET_FLAGS.setdefault(key, [0, 0, 0])
+        c[2] += 1
+        r = found.get(id(t))
+        if r is not None:
+            c[1] += 1
+            c[0] += int("sheet_edge" in r[3].flags)
+
+
 def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # type: ignore[no-untyped-def]
     tally.images += 1
     tally.seconds.append(seconds)
@@ -221,6 +253,7 @@ def run(
                 pr.failed_images += 1
             else:
                 _count_thick(truth, m)
+            _count_sheet_edge(truth, m)
             _score(pr, truth, _reported(m), time.perf_counter() - t0)
             t0 = time.perf_counter()
             try:
@@ -279,6 +312,17 @@ def run(
         lines += ["", "| 'likely_thick' warning without --object-height | flagged |", "|---|---|"]
         for key, (hit, n) in THICK_FLAGS.items():
             lines.append(f"| {key} | {hit} of {n} ({100.0 * hit / max(n, 1):.0f} %) |")
+    if SHEET_FLAGS:
+        lines += [
+            "",
+            "| 'sheet_edge' flag (the outline reaches the sheet's edge) | flagged | found |",
+            "|---|---|---|",
+        ]
+        for key in sorted(SHEET_FLAGS):
+            hit, n, total = SHEET_FLAGS[key]
+            lines.append(
+                f"| {key} | {hit} of {n} found ({100.0 * hit / max(n, 1):.0f} %) | {n} of {total} |"
+            )
     return lines
 
 

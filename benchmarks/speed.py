@@ -18,10 +18,11 @@ multiple of that run's decoding. ``--keep-freed-memory`` first tunes glibc as th
 faces do for their workers (see ``photoruler.batch.keep_freed_memory``): decoding and
 measuring then reuse freed memory instead of page-faulting it in.
 
-``--cold N`` also times what a user waits for one photo: N fresh processes each (pinned to
-one core where the OS allows), in turn, of ``photoruler measure PHOTO --json`` (start-up,
-imports, decode, measurement and report), of the thesis method's script (Python, OpenCV and
-NumPy imports, decode, measurement) and of a bare decode (Python, simplejpeg import, decode);
+``--cold N`` also times what a user waits for one photo: N fresh processes each, in turn
+(pinned to one core where the OS allows; Python's bytecode written first, as pip install
+does), of ``photoruler measure PHOTO --json`` (start-up, imports, decode, measurement and
+report), of the thesis method's script (Python, OpenCV and NumPy imports, decode,
+measurement) and of a bare decode (Python, simplejpeg import, decode);
 the table gives median wall seconds.
 """
 
@@ -180,12 +181,23 @@ def _cold(path: Path, scene, runs: int) -> None:  # type: ignore[no-untyped-def]
             "colorspace='BGR')",
         ],
     }
+    # bytecode written and used, as after a pip install (which compiles it): a first,
+    # untimed round writes what is missing where PYTHONDONTWRITEBYTECODE would forbid it
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     times: dict[str, list[float]] = {k: [] for k in commands}
-    for _ in range(runs):
+    for run in range(runs + 1):
         for name, cmd in commands.items():  # in turn, as in the warm runs
             t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, preexec_fn=_pin_to_one_core)
-            times[name].append(time.perf_counter() - t0)
+            subprocess.run(
+                cmd,
+                check=True,
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                preexec_fn=_pin_to_one_core,
+            )
+            if run:
+                times[name].append(time.perf_counter() - t0)
     print()
     print(f"One photo in a fresh process (wall seconds, median of {runs}, one core):")
     print()

@@ -374,6 +374,45 @@ def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:
         assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01), t.name
 
 
+def _across_the_sheets_edge(truth) -> set[int]:  # type: ignore[no-untyped-def]
+    """Ids of the truth objects part of whose visible outline lies beyond the sheet."""
+    sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
+    return {
+        t.id
+        for t in truth.objects
+        if any(
+            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
+            for x, y in t.visible.outline_mm
+        )
+    }
+
+
+@pytest.mark.parametrize("seed", [1000, 1007])
+def test_an_object_lying_across_the_sheets_edge_is_flagged_and_the_others_are_not(
+    seed: int,
+) -> None:
+    """across_edge 1000 and 1007: a rect laid across the paper's edge onto the table (1007's
+    reads 9.6 % short, its part over the table lost; 1000's is whole) is flagged
+    ``sheet_edge`` and warned of; the objects wholly on the sheet, 4 mm or more from its
+    edge, are not."""
+    truth, m = _measured(seed, "across_edge")
+    assert _across_the_sheets_edge(truth) == {0}
+    objs = [t for t in truth.objects if not t.touches_border]
+    pairs = match(objs, m.objects)
+    assert all(o is not None for _, o, _ in pairs)
+    for t, o, _ in pairs:
+        assert ("sheet_edge" in o.flags) == (t.id == 0), (t.id, o.flags)
+    (edge,) = [o for t, o, _ in pairs if t.id == 0]
+    assert any(w.startswith(f"object {edge.id} reaches the sheet's edge") for w in m.warnings)
+
+
+def test_no_object_is_flagged_at_the_sheets_edge_where_the_paper_fills_the_frame() -> None:
+    """flat 1018: the paper fills the frame, no edge of it shows: no ``sheet_edge`` flag."""
+    truth, m = _measured(1018, "flat")
+    assert truth.sheet_corners_mm is None and m.objects
+    assert not any("sheet_edge" in o.flags for o in m.objects)
+
+
 def test_an_object_beside_the_sheets_edge_does_not_take_in_the_strip_along_it() -> None:
     """Shadows 40013: a dark striped rounded rect 2 px inside the sheet's shadowed edge took
     in the strip along the edge, up to the sheet's corner (reported 50 % long and off its

@@ -251,7 +251,7 @@ def test_every_category_renders(category: str) -> None:
     assert img.shape == (size[1], size[0], 3) and img.dtype == np.uint8
     json.dumps(truth.to_dict())
     assert truth.category == category and truth.seed == 11
-    lo, hi = (5, 8) if category == "clutter" else (1, 4)
+    lo, hi = {"clutter": (5, 8), "across_edge": (2, 5)}.get(category, (1, 4))
     assert 1 <= len(truth.objects) <= hi and (category != "clutter" or len(truth.objects) >= 1)
     assert len(truth.objects) >= min(lo, 1)
     w, h = size
@@ -267,6 +267,15 @@ def test_every_category_renders(category: str) -> None:
         assert all(t.height_mm >= 10.0 for t in truth.objects)
     else:
         assert all(t.visible.length_mm == t.length_mm for t in truth.objects)
+    if category in ("clutter", "across_edge"):  # the whole sheet in view
+        sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
+        inside = [
+            [cv2.pointPolygonTest(sheet, (float(x), float(y)), True) for x, y in t.footprint_mm]
+            for t in truth.objects
+        ]
+        # the first object of across_edge lies across the sheet's edge, every other one on it
+        across = [min(d) < 0 < max(d) for d in inside]
+        assert across == [category == "across_edge" and k == 0 for k in range(len(inside))]
 
 
 def test_small_marker_is_small() -> None:

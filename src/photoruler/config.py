@@ -29,6 +29,10 @@ RIVAL_RECT_AREA_FRACTION = 0.03
 # valley instead of a second minimum (thick 40019: within 1 % from 43.5 x 28.4 to 47.1 x 26.2
 # mm; the truth's minimum at one end, the measured one at the other)
 RIVAL_RECT_VALLEY_FRACTION = 0.01
+# an object whose outline lies at the sheet's edge (the paper against the table) over at least
+# this much (mm) reaches it: it may go on beyond, over the table, where it is not always told
+# from the table (flag "sheet_edge")
+SHEET_EDGE_MIN_MM = 1.0
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
 # an outline whose edge is this many times wider than the markers' printed edge is soft: it

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .config import RIVAL_RECT_AREA_FRACTION, RIVAL_RECT_VALLEY_FRACTION
+from .config import RIVAL_RECT_AREA_FRACTION, RIVAL_RECT_VALLEY_FRACTION, SHEET_EDGE_MIN_MM
 from .errors import ConfigError
 from .geometry import (
     STRAIGHT_BAND_PX,
@@ -151,6 +151,8 @@ def measure_region(
     fmin = min(fmin, width)
     center_px = plane.to_image(center_mm[None, :])[0]
     flags = ["touches_border"] if r.touches_border else []
+    if r.at_sheet_edge_mm >= SHEET_EDGE_MIN_MM:
+        flags.append("sheet_edge")
     # a rectangle nearly as small in another orientation: which one is the minimum turns on
     # the outline's noise (a box seen at an angle: a hexagon)
     rival = rival_rect(

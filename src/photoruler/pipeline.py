@@ -320,6 +320,11 @@ def _judge(
         flags: list[str] = []
         if o.touches_border:
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
+        if "sheet_edge" in o.flags:
+            warnings.append(
+                f"object {o.id} reaches the sheet's edge: where it lies across it onto the "
+                "table, its part there may be lost or cut short; lay it wholly on the sheet"
+            )
         if o.rival_rect_mm is not None:
             warnings.append(
                 f"object {o.id} fits two rectangles of nearly the same area, "

@@ -109,6 +109,10 @@ SOFT_EXCESS = 0.5 * CANNY_LOW
 # a contact shadow's band between its soft rim and the object: its offset (1-3 mm, more for
 # a taller object) plus the penumbra; regions at most this half-width (mm on the plane) qualify
 SHADOW_BAND_HALF_WIDTH_MM = 3.0
+# the strip along the sheet's edge, working px: beyond the sheet mask (which lies 4 px within
+# the paper's hull, see _sheet, so the paper's own edge is 4-5 px out) and within it
+SHEET_EDGE_BAND_OUT_PX = 7
+SHEET_EDGE_BAND_IN_PX = 2
 PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft run are read
 RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
 PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
@@ -242,13 +246,8 @@ _RING = np.ones((3, 3), np.uint8)  # a pixel all round
 # the 8 neighbours as bits, clockwise from the top left (filter2D correlates: no flip), and
 # per 8-bit code whether the set bits are one contiguous arc of 1 to 3 positions (a chain end)
 _RING_BITS = np.array([[1, 2, 4], [128, 0, 8], [64, 32, 16]], np.float32)
-_END_CODES = np.array(
-    [
-        any(code == sum(1 << ((s + k) % 8) for k in range(n)) for s in range(8) for n in (1, 2, 3))
-        for code in range(256)
-    ],
-    np.uint8,
-)
+_END_CODES = np.zeros(256, np.uint8)  # the 24 arcs' codes, set once (10 ms as a 256 x 24 scan)
+_END_CODES[[sum(1 << ((s + k) % 8) for k in range(n)) for s in range(8) for n in (1, 2, 3)]] = 1
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -1700,8 +1699,10 @@ def segment_objects(
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
+    edge_band = None
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, _DISC_5)
+        edge_band = _sheet_edge_distance(sheet, marker_mask | paper)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1713,7 +1714,7 @@ def segment_objects(
         faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
         hued_near = cv2.dilate(hued.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
-    regions: list[tuple[float, FloatArray, bool, float, float]] = []
+    regions: list[tuple[float, FloatArray, bool, float, float, float]] = []
     border = 2
     # the objects' coarse masks by label: a profile must not run into a neighbour
     obj_labels = np.zeros((h, w), np.int32) if len(cnts) > 1 else None
@@ -1755,7 +1756,12 @@ def segment_objects(
         refined = _cut_small_loops(refined, LOOP_MAX_POINTS)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
-        regions.append((area_mm2, refined, touches, sharp, softest))
+        at_edge = (
+            _at_the_sheet_edge_mm(plane, refined, edge_band, f, to_small)
+            if edge_band is not None
+            else 0.0
+        )
+        regions.append((area_mm2, refined, touches, sharp, softest, at_edge))
     regions.sort(key=lambda r: -r[0])
     out = [
         ObjectRegion(
@@ -1764,6 +1770,7 @@ def segment_objects(
             touches_border=r[2],
             edge_sharpness_px=r[3],
             softest_edge_px=r[4],
+            at_sheet_edge_mm=r[5],
         )
         for k, r in enumerate(regions)
     ]
@@ -1848,6 +1855,43 @@ def _over_the_sheet_edge(
         if joined.sum() <= _ACROSS_GROWTH * piece.sum():
             out[y0:y1, x0:x1] |= joined.astype(np.uint8)
     return out
+
+
+def _sheet_edge_distance(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | None:
+    """Signed distance (working px) of every pixel to the sheet mask's edge where the paper
+    meets the table: positive beyond the sheet, negative on it; None where no table shows
+    (the sheet fills the frame). ``blocked``: never the table (markers, paper outside the
+    sheet). The paper's own edge lies 4-5 px beyond the mask (see ``_sheet``)."""
+    outside = ((sheet == 0) & (blocked == 0)).view(np.uint8)
+    if not outside.any():
+        return None
+    beyond = cv2.distanceTransform(outside, cv2.DIST_L2, 3)
+    within = cv2.distanceTransform((outside == 0).view(np.uint8), cv2.DIST_L2, 3)
+    return np.asarray(beyond - within)
+
+
+def _at_the_sheet_edge_mm(
+    plane: Plane,
+    outline_px: FloatArray,
+    signed_px: np.ndarray,
+    scale: float,
+    to_small: Callable[..., FloatArray],
+) -> float:
+    """Length (mm on the plane) of a closed outline (full-resolution px) that lies at the
+    sheet's edge: in the strip from ``SHEET_EDGE_BAND_IN_PX`` on the sheet mask to
+    ``SHEET_EDGE_BAND_OUT_PX`` beyond it (``signed_px``, working px, see
+    ``_sheet_edge_distance``), which holds the paper's own edge. An outline crossing the
+    edge spends a few mm there; one cut off by it runs along it."""
+    pts = _densify(np.asarray(outline_px, float), scale)  # a working px apart
+    small = np.round(to_small(pts)).astype(int)
+    h, w = signed_px.shape
+    d = signed_px[np.clip(small[:, 1], 0, h - 1), np.clip(small[:, 0], 0, w - 1)]
+    hit = (d >= -SHEET_EDGE_BAND_IN_PX) & (d <= SHEET_EDGE_BAND_OUT_PX)
+    if not hit.any():
+        return 0.0
+    mm = plane.to_plane(pts)
+    step = np.linalg.norm(np.roll(mm, -1, axis=0) - mm, axis=1)
+    return float(np.sum(step[hit & np.roll(hit, -1)]))
 
 
 def _densify(poly: FloatArray, step: float) -> FloatArray:

@@ -369,6 +369,9 @@ class ObjectRegion:
     edge_sharpness_px: float = 1.0  # mean width (1 sigma) of the outline's edge, pixels
     wall_px: float = 0.0  # estimated width of a visible side wall along the outline, pixels
     softest_edge_px: float = 0.0  # the edge width of its softest eighth, pixels (0: unknown)
+    # how much of its outline (mm on the plane) lies at the sheet's edge, where the paper
+    # meets the table: the object may go on beyond it, unseen (0: none, or no table in view)
+    at_sheet_edge_mm: float = 0.0
 
     def __post_init__(self) -> None:
         pts = as_points("contour_px", self.contour_px)

@@ -42,6 +42,7 @@ CATEGORIES = (
     "light_grey",
     "thick",
     "lens",
+    "across_edge",
 )
 DEFAULT_IMAGE_SIZE_PX = (1600, 1200)
 SMALL_MARKER_IMAGE_SIZE_PX = (1920, 1080)
@@ -71,7 +72,11 @@ _PROFILES = {
     "light_grey": _Profile((0.0, 30.0), (250.0, 650.0), (1, 4), "thin", "light_grey", "soft"),
     "thick": _Profile((0.0, 45.0), (300.0, 700.0), (1, 4), "thick", "mixed", "soft", 8.0),
     "lens": _Profile((0.0, 20.0), (250.0, 600.0), (1, 4), "thin", "mixed", "soft"),
+    "across_edge": _Profile(
+        (0.0, 30.0), (420.0, 800.0), (2, 5), "thin", "mixed", "soft", 4.0, 120.0
+    ),
 }
+_WHOLE_SHEET = ("clutter", "across_edge")  # the whole sheet in view, the table around it
 
 
 # --------------------------------------------------------------------------- helpers
@@ -301,7 +306,9 @@ def random_scene(
     * ``clutter``: 5-8 objects up to 120 mm, the whole sheet in view with table around it;
     * ``light_grey``: objects BGR 170-205 on paper 225-245;
     * ``thick``: boxes and cylinders 10-40 mm high (side walls drawn), tilt 0-45;
-    * ``lens``: radial distortion k1 in [-0.25, -0.1], k2 in [0, 0.03], objects near the edges.
+    * ``lens``: radial distortion k1 in [-0.25, -0.1], k2 in [0, 0.03], objects near the edges;
+    * ``across_edge``: as ``clutter`` with 2-5 objects, the first of them laid across the
+      sheet's edge (its centre on the edge, 20-80 % along it): part of it over the table.
 
     Args:
         seed: any non-negative integer.
@@ -393,14 +400,14 @@ def _try_layout(
     paper = str(
         rng.choice(
             ["A4", "Letter", "A3"],
-            p=[0.3, 0.2, 0.5] if category == "clutter" else [0.55, 0.25, 0.2],
+            p=[0.3, 0.2, 0.5] if category in _WHOLE_SHEET else [0.55, 0.25, 0.2],
         )
     )
     long_side, short_side = PAPER_SIZES_MM[paper]
     sheet_size = (long_side, short_side) if rng.random() < 0.6 else (short_side, long_side)
     v = float(rng.uniform(225, 245) if category == "light_grey" else rng.uniform(228, 250))
     paper_color = _jitter(rng, (v + 2, v, v - 2), 3)
-    fills = category not in ("clutter",) and rng.random() < 0.1
+    fills = category not in _WHOLE_SHEET and rng.random() < 0.1
     sheet = SheetSpec(paper=paper, size_mm=sheet_size, color_bgr=paper_color, fills_frame=fills)
     sheet_ring = (
         sheet.corners_mm()
@@ -425,7 +432,7 @@ def _try_layout(
         k1=k1,
         k2=k2,
     )
-    if category == "clutter" and not _in_frame(cam, _dense(sheet.corners_mm(), 5.0), 10.0):
+    if category in _WHOLE_SHEET and not _in_frame(cam, _dense(sheet.corners_mm(), 5.0), 10.0):
         return None
     # marker
     safe = geo.offset_convex(sheet_ring, 3.0)
@@ -486,12 +493,18 @@ def _try_layout(
     for _ in range(n_obj * 40):
         if len(objects) >= n_obj:
             break
-        c = _sample_ground(rng, cam, 0.03)
+        across = category == "across_edge" and not objects
+        if across:  # centred on one of the sheet's edges, 20-80 % along it
+            ring = sheet.corners_mm()
+            i = int(rng.integers(len(ring)))
+            c = ring[i] + float(rng.uniform(0.2, 0.8)) * (ring[(i + 1) % len(ring)] - ring[i])
+        else:
+            c = _sample_ground(rng, cam, 0.03)
         if not np.all(np.isfinite(c)):
             continue
         obj = _random_object(rng, prof, c)
         foot = obj.outline_mm(1.0)
-        if not np.all(geo.point_in_convex(sheet_inner, foot)):
+        if not across and not np.all(geo.point_in_convex(sheet_inner, foot)):
             continue
         vis = _visible_hull(cam, obj)
         if not _in_frame(cam, _dense(vis, 2.0), _EDGE_MARGIN_PX):
@@ -507,11 +520,11 @@ def _try_layout(
                 continue
         objects.append(obj)
         hulls.append(vis)
-    if len(objects) < (prof.objects[0] if category == "clutter" else 1):
+    if len(objects) < (prof.objects[0] if category in _WHOLE_SHEET else 1):
         return None
     # dust specks: tiny, on the paper, away from everything measured
     specks: list[Speck] = []
-    if category != "clutter" and rng.random() < 0.5:
+    if category not in _WHOLE_SHEET and rng.random() < 0.5:
         for _ in range(60):
             if len(specks) >= 8:
                 break
