@@ -404,6 +404,7 @@ def test_an_object_lying_across_the_sheets_edge_is_flagged_and_the_others_are_no
         assert ("sheet_edge" in o.flags) == (t.id == 0), (t.id, o.flags)
     (edge,) = [o for t, o, _ in pairs if t.id == 0]
     assert any(w.startswith(f"object {edge.id} reaches the sheet's edge") for w in m.warnings)
+    assert "at the sheet's edge" in object_label(edge, "mm")
 
 
 def test_no_object_is_flagged_at_the_sheets_edge_where_the_paper_fills_the_frame() -> None:

@@ -110,7 +110,8 @@ SOFT_EXCESS = 0.5 * CANNY_LOW
 # a taller object) plus the penumbra; regions at most this half-width (mm on the plane) qualify
 SHADOW_BAND_HALF_WIDTH_MM = 3.0
 # the strip along the sheet's edge, working px: beyond the sheet mask (which lies 4 px within
-# the paper's hull, see _sheet, so the paper's own edge is 4-5 px out) and within it
+# the paper's hull, see _sheet, so the paper's own edge is 4-5 px out) and within it (see
+# _sheet_edge_strip: an outline lying there is flagged sheet_edge)
 SHEET_EDGE_BAND_OUT_PX = 7
 SHEET_EDGE_BAND_IN_PX = 2
 PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft run are read
@@ -1702,7 +1703,7 @@ def segment_objects(
     edge_band = None
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, _DISC_5)
-        edge_band = _sheet_edge_distance(sheet, marker_mask | paper)
+        edge_band = _sheet_edge_strip(sheet, marker_mask | paper)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1757,7 +1758,7 @@ def segment_objects(
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         at_edge = (
-            _at_the_sheet_edge_mm(plane, refined, edge_band, f, to_small)
+            _at_the_sheet_edge_mm(plane, refined, edge_band, to_small)
             if edge_band is not None
             else 0.0
         )
@@ -1857,41 +1858,39 @@ def _over_the_sheet_edge(
     return out
 
 
-def _sheet_edge_distance(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | None:
-    """Signed distance (working px) of every pixel to the sheet mask's edge where the paper
-    meets the table: positive beyond the sheet, negative on it; None where no table shows
-    (the sheet fills the frame). ``blocked``: never the table (markers, paper outside the
-    sheet). The paper's own edge lies 4-5 px beyond the mask (see ``_sheet``)."""
+def _sheet_edge_strip(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | None:
+    """Mask of the strip along the sheet's edge where the paper meets the table (working px):
+    from ``SHEET_EDGE_BAND_IN_PX`` on the sheet mask to ``SHEET_EDGE_BAND_OUT_PX`` beyond it
+    (the paper's own edge lies 4-5 px beyond the mask, see ``_sheet``); None where no table
+    shows (the sheet fills the frame). ``blocked``: never the table (markers, paper outside
+    the sheet)."""
     outside = ((sheet == 0) & (blocked == 0)).view(np.uint8)
     if not outside.any():
         return None
-    beyond = cv2.distanceTransform(outside, cv2.DIST_L2, 3)
-    within = cv2.distanceTransform((outside == 0).view(np.uint8), cv2.DIST_L2, 3)
-    return np.asarray(beyond - within)
+    k_in = np.ones((2 * SHEET_EDGE_BAND_IN_PX + 1,) * 2, np.uint8)
+    k_out = np.ones((2 * SHEET_EDGE_BAND_OUT_PX + 1,) * 2, np.uint8)
+    near_table = cv2.dilate(outside, k_in) > 0
+    near_sheet = cv2.dilate(sheet, k_out) > 0
+    return np.asarray((near_table & (sheet > 0)) | (near_sheet & (outside > 0)))
 
 
 def _at_the_sheet_edge_mm(
-    plane: Plane,
-    outline_px: FloatArray,
-    signed_px: np.ndarray,
-    scale: float,
-    to_small: Callable[..., FloatArray],
+    plane: Plane, outline_px: FloatArray, strip: np.ndarray, to_small: Callable[..., FloatArray]
 ) -> float:
-    """Length (mm on the plane) of a closed outline (full-resolution px) that lies at the
-    sheet's edge: in the strip from ``SHEET_EDGE_BAND_IN_PX`` on the sheet mask to
-    ``SHEET_EDGE_BAND_OUT_PX`` beyond it (``signed_px``, working px, see
-    ``_sheet_edge_distance``), which holds the paper's own edge. An outline crossing the
-    edge spends a few mm there; one cut off by it runs along it."""
-    pts = _densify(np.asarray(outline_px, float), scale)  # a working px apart
+    """Length (mm on the plane) of a closed outline (full-resolution px, its points about a
+    working px apart, as refined outlines are) that lies in ``strip`` (working px, see
+    ``_sheet_edge_strip``). An outline crossing the sheet's edge spends a few mm there; one
+    cut off by it runs along it."""
+    pts = np.asarray(outline_px, float)
     small = np.round(to_small(pts)).astype(int)
-    h, w = signed_px.shape
-    d = signed_px[np.clip(small[:, 1], 0, h - 1), np.clip(small[:, 0], 0, w - 1)]
-    hit = (d >= -SHEET_EDGE_BAND_IN_PX) & (d <= SHEET_EDGE_BAND_OUT_PX)
+    h, w = strip.shape
+    hit = strip[np.clip(small[:, 1], 0, h - 1), np.clip(small[:, 0], 0, w - 1)]
     if not hit.any():
         return 0.0
-    mm = plane.to_plane(pts)
-    step = np.linalg.norm(np.roll(mm, -1, axis=0) - mm, axis=1)
-    return float(np.sum(step[hit & np.roll(hit, -1)]))
+    both = hit & np.roll(hit, -1)
+    mm = plane.to_plane(np.concatenate([pts[both], np.roll(pts, -1, axis=0)[both]]))
+    k = int(both.sum())
+    return float(np.sum(np.linalg.norm(mm[k:] - mm[:k], axis=1)))
 
 
 def _densify(poly: FloatArray, step: float) -> FloatArray:

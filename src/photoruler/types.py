@@ -410,7 +410,7 @@ class ObjectMeasurement:
     height_mm: float | None = None  # the height given for the footprint correction, if any
     sigma_mm: Uncertainty | None = None
     # "touches_border", "ambiguous_rectangle", "outside_markers", "likely_thick", "soft_outline",
-    # "lens_uncorrected"
+    # "lens_uncorrected", "sheet_edge"
     flags: tuple[str, ...] = ()
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision

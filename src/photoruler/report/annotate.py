@@ -43,6 +43,7 @@ _FLAG_WORDS = {
     "outside_markers": "far from the marker",
     "ambiguous_rectangle": "two rectangles fit",
     "lens_uncorrected": "lens may distort",
+    "sheet_edge": "at the sheet's edge",
 }
 
 
