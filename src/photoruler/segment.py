@@ -49,7 +49,9 @@ Method (see the README's "How it works"):
    under a quarter of its points (a faint one) keeps its coarse outline, a working px in.
    The refined outline is refined once more along its own normals, which follow the edge
    where the coarse outline's did not; a small loop it makes (a few points run out onto a
-   shadow's noise and back, crossing the outline) is cut off at the crossing.
+   shadow's noise and back, crossing the outline) is cut off at the crossing. How much of
+   it lies at the sheet's edge, where the paper meets the table, is measured (an object
+   lying across the edge onto a table of its own colour is cut off there, and flagged).
 """
 
 from __future__ import annotations
@@ -1700,10 +1702,10 @@ def segment_objects(
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
-    edge_band = None
+    edge_strip = None
     if search_polygon_mm is None:
         obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, _DISC_5)
-        edge_band = _sheet_edge_strip(sheet, marker_mask | paper)
+        edge_strip = _sheet_edge_strip(sheet, marker_mask | paper)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1758,8 +1760,8 @@ def segment_objects(
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         at_edge = (
-            _at_the_sheet_edge_mm(plane, refined, edge_band, to_small)
-            if edge_band is not None
+            _at_the_sheet_edge_mm(plane, refined, edge_strip, to_small)
+            if edge_strip is not None
             else 0.0
         )
         regions.append((area_mm2, refined, touches, sharp, softest, at_edge))
