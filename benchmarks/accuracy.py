@@ -148,12 +148,20 @@ def _reported(m):  # type: ignore[no-untyped-def]
 THICK_FLAGS: dict[str, list[int]] = {}
 
 
-def _count_thick(truth, m) -> None:  # type: ignore[no-untyped-def]
-    """Tally the 'likely_thick' flag: on thick objects (>= 10 mm) and on the flat ones."""
+SHEET_FLAGS: dict[str, list[int]] = {}
+
+
+def _count_flags(truth, m) -> None:  # type: ignore[no-untyped-def]
+    """Tally two flags over one matching of the photo's objects (``m`` None: refused).
+
+    'likely_thick': on the thick objects found (>= 10 mm) and on the flat ones (< 2 mm).
+    'sheet_edge': on the objects lying across the sheet's edge (part of the visible outline
+    beyond the sheet) and on those wholly on it; how many of each were found at all.
+    """
     objs = [t for t in truth.objects if not t.touches_border]
     pairs, _ = _match(
         objs,
-        [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects],
+        [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects] if m is not None else [],
         "visible",
         truth.camera,
     )
@@ -169,24 +177,9 @@ def _count_thick(truth, m) -> None:  # type: ignore[no-untyped-def]
             c = THICK_FLAGS.setdefault(key, [0, 0])
             c[0] += int("likely_thick" in r[3].flags)
             c[1] += 1
-
-
-SHEET_FLAGS: dict[str, list[int]] = {}
-
-
-def _count_sheet_edge(truth, m) -> None:  # type: ignore[no-untyped-def]
-    """Tally the 'sheet_edge' flag on the objects lying across the sheet's edge (part of the
-    visible outline beyond the sheet) and on those wholly on it; the former also when missed."""
     if truth.sheet_corners_mm is None:
         return
     sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
-    objs = [t for t in truth.objects if not t.touches_border]
-    pairs, _ = _match(
-        objs,
-        [(o.length_mm, o.width_mm, o.center_px, o) for o in m.objects] if m is not None else [],
-        "visible",
-        truth.camera,
-    )
     found = {id(t): r for t, r in pairs}
     for t in objs:
         beyond = any(
@@ -251,9 +244,7 @@ def run(
             m = _measure(photo, mk, **base)
             if m is None:
                 pr.failed_images += 1
-            else:
-                _count_thick(truth, m)
-            _count_sheet_edge(truth, m)
+            _count_flags(truth, m)
             _score(pr, truth, _reported(m), time.perf_counter() - t0)
             t0 = time.perf_counter()
             try:

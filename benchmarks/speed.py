@@ -92,12 +92,14 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="photoruler-speed-"))
     rows = []
     stages: list[dict[str, float]] = []
+    refs = []  # each photo's reference marker
     for i in range(args.photos):
         scene = random_scene(500 + i, "tilt_mid", image_size_px=(w, h))
         img, _ = render(scene, supersample=1)
         path = tmp / f"photo{i}.jpg"
         cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 92])
         mk = scene.markers[0]
+        refs.append(mk)
         opts = MeasureOptions(marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
         if args.working_size:
             opts = replace(opts, working_size_px=args.working_size)
@@ -142,7 +144,7 @@ def main() -> None:
         sec = statistics.median(st[name] for st in stages)
         print(f"| {name} | {sec:.3f} | {sec / d:.2f} |")
     if args.cold:
-        _cold(tmp / "photo0.jpg", random_scene(500, "tilt_mid", image_size_px=(w, h)), args.cold)
+        _cold(tmp / "photo0.jpg", refs[0], args.cold)
 
 
 def _pin_to_one_core() -> None:
@@ -150,9 +152,9 @@ def _pin_to_one_core() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
 
-def _cold(path: Path, scene, runs: int) -> None:  # type: ignore[no-untyped-def]
-    """Wall seconds of one photo in fresh processes: the CLI, the thesis script, a decode."""
-    mk = scene.markers[0]
+def _cold(path: Path, mk, runs: int) -> None:  # type: ignore[no-untyped-def]
+    """Wall seconds of one photo (``mk``: its reference marker) in fresh processes: the CLI,
+    the thesis script, a decode."""
     here = str(Path(__file__).resolve().parent)
     commands = {
         "photoruler measure PHOTO --json (CLI)": [

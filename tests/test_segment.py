@@ -351,29 +351,6 @@ def test_paper_model_matches_least_squares() -> None:
     assert spread == pytest.approx(0.004, rel=0.3)
 
 
-def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:
-    """Thick scene 20003: a dark rounded box, seen from the side, reaches over the paper's
-    edge onto the table (before, it was cut there and read 20 % short); every object is
-    whole."""
-    truth, m = _measured(20003, "thick")
-    sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
-    over = [
-        t
-        for t in truth.objects
-        if any(
-            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
-            for x, y in t.visible.outline_mm
-        )
-    ]
-    assert [t.name for t in over] == ["dark_rounded_rect"]
-    objs = [t for t in truth.objects if not t.touches_border]
-    assert len(m.objects) == len(objs)
-    for t, o, dist in match(objs, m.objects):
-        assert o is not None and dist < t.visible.width_mm * t.px_per_mm, t.name
-        assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.01), t.name
-        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01), t.name
-
-
 def _across_the_sheets_edge(truth) -> set[int]:  # type: ignore[no-untyped-def]
     """Ids of the truth objects part of whose visible outline lies beyond the sheet."""
     sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
@@ -385,6 +362,21 @@ def _across_the_sheets_edge(truth) -> set[int]:  # type: ignore[no-untyped-def]
             for x, y in t.visible.outline_mm
         )
     }
+
+
+def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:
+    """Thick scene 20003: a dark rounded box, seen from the side, reaches over the paper's
+    edge onto the table (before, it was cut there and read 20 % short); every object is
+    whole."""
+    truth, m = _measured(20003, "thick")
+    over = [t for t in truth.objects if t.id in _across_the_sheets_edge(truth)]
+    assert [t.name for t in over] == ["dark_rounded_rect"]
+    objs = [t for t in truth.objects if not t.touches_border]
+    assert len(m.objects) == len(objs)
+    for t, o, dist in match(objs, m.objects):
+        assert o is not None and dist < t.visible.width_mm * t.px_per_mm, t.name
+        assert o.width_mm == pytest.approx(t.visible.width_mm, rel=0.01), t.name
+        assert o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01), t.name
 
 
 @pytest.mark.parametrize("seed", [1000, 1007])

@@ -114,8 +114,8 @@ SHADOW_BAND_HALF_WIDTH_MM = 3.0
 # the strip along the sheet's edge, working px: beyond the sheet mask (which lies 4 px within
 # the paper's hull, see _sheet, so the paper's own edge is 4-5 px out) and within it (see
 # _sheet_edge_strip: an outline lying there is flagged sheet_edge)
-SHEET_EDGE_BAND_OUT_PX = 7
-SHEET_EDGE_BAND_IN_PX = 2
+SHEET_EDGE_STRIP_OUT_PX = 7
+SHEET_EDGE_STRIP_IN_PX = 2
 PENUMBRA_SIDE_PX = 3  # working px: where the regions on either side of a soft run are read
 RIM_RESTORE_PX = 9  # working px: rims this close to a region the paper flooded are put back
 PENUMBRA_RIM_FRACTION = 0.5  # of a soft run's pixels that must look like a rim for it to go
@@ -1704,8 +1704,9 @@ def segment_objects(
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
     edge_strip = None
     if search_polygon_mm is None:
-        obj = _over_the_sheet_edge(obj, sheet, logimg, marker_mask | paper, _DISC_5)
-        edge_strip = _sheet_edge_strip(sheet, marker_mask | paper)
+        blocked = marker_mask | paper  # never the table
+        obj = _over_the_sheet_edge(obj, sheet, logimg, blocked, _DISC_5)
+        edge_strip = _sheet_edge_strip(sheet, blocked)
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1862,15 +1863,15 @@ def _over_the_sheet_edge(
 
 def _sheet_edge_strip(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | None:
     """Mask of the strip along the sheet's edge where the paper meets the table (working px):
-    from ``SHEET_EDGE_BAND_IN_PX`` on the sheet mask to ``SHEET_EDGE_BAND_OUT_PX`` beyond it
+    from ``SHEET_EDGE_STRIP_IN_PX`` on the sheet mask to ``SHEET_EDGE_STRIP_OUT_PX`` beyond it
     (the paper's own edge lies 4-5 px beyond the mask, see ``_sheet``); None where no table
     shows (the sheet fills the frame). ``blocked``: never the table (markers, paper outside
     the sheet)."""
     outside = ((sheet == 0) & (blocked == 0)).view(np.uint8)
     if not outside.any():
         return None
-    k_in = np.ones((2 * SHEET_EDGE_BAND_IN_PX + 1,) * 2, np.uint8)
-    k_out = np.ones((2 * SHEET_EDGE_BAND_OUT_PX + 1,) * 2, np.uint8)
+    k_in = np.ones((2 * SHEET_EDGE_STRIP_IN_PX + 1,) * 2, np.uint8)
+    k_out = np.ones((2 * SHEET_EDGE_STRIP_OUT_PX + 1,) * 2, np.uint8)
     near_table = cv2.dilate(outside, k_in) > 0
     near_sheet = cv2.dilate(sheet, k_out) > 0
     return np.asarray((near_table & (sheet > 0)) | (near_sheet & (outside > 0)))
@@ -1889,10 +1890,9 @@ def _at_the_sheet_edge_mm(
     hit = strip[np.clip(small[:, 1], 0, h - 1), np.clip(small[:, 0], 0, w - 1)]
     if not hit.any():
         return 0.0
-    both = hit & np.roll(hit, -1)
-    mm = plane.to_plane(np.concatenate([pts[both], np.roll(pts, -1, axis=0)[both]]))
-    k = int(both.sum())
-    return float(np.sum(np.linalg.norm(mm[k:] - mm[:k], axis=1)))
+    mm = plane.to_plane(pts)
+    step = np.linalg.norm(np.roll(mm, -1, axis=0) - mm, axis=1)
+    return float(np.sum(step[hit & np.roll(hit, -1)]))  # segments with both ends in it
 
 
 def _densify(poly: FloatArray, step: float) -> FloatArray:
