@@ -11,6 +11,7 @@ from conftest import match, rendered
 from conftest import measured_as_phone as _measured
 from photoruler import segment as seg
 from photoruler.report.annotate import object_label
+from photoruler.report.json_report import object_dict
 from photoruler.synth import phone_exif
 from photoruler.types import LoadedImage
 
@@ -397,6 +398,35 @@ def test_an_object_lying_across_the_sheets_edge_is_flagged_and_the_others_are_no
     (edge,) = [o for t, o, _ in pairs if t.id == 0]
     assert any(w.startswith(f"object {edge.id} reaches the sheet's edge") for w in m.warnings)
     assert "at the sheet's edge" in object_label(edge, "mm")
+
+
+def test_an_objects_interval_reaches_into_its_part_over_the_table() -> None:
+    """across_edge 1007: the pen laid across the paper's edge loses its tip over the dark
+    table and reads about 10 mm short. Its 95 % interval reaches the truth (a quarter of its
+    part over the table's extent further, see ``config.SHEET_EDGE_BEYOND_FRACTION``) and its
+    warning says how far; the objects wholly on the sheet keep their sub-millimetre
+    intervals."""
+    truth, m = _measured(1007, "across_edge")
+    objs = [t for t in truth.objects if not t.touches_border]
+    pairs = match(objs, m.objects)
+    for t, o, _ in pairs:
+        assert o is not None and o.sigma_mm is not None
+        err_l, err_w = o.length_mm - t.visible.length_mm, o.width_mm - t.visible.width_mm
+        if t.id != 0:
+            assert o.beyond_sheet_mm is None
+            assert 1.96 * max(o.sigma_mm.length_mm, o.sigma_mm.width_mm) < 1.0, t.name
+            continue
+        assert err_l < -5.0  # the tip lost: the case at hand
+        assert o.beyond_sheet_mm is not None
+        assert o.beyond_sheet_mm[0] > 20.0 and o.beyond_sheet_mm[1] < 10.0  # half the pen
+        assert object_dict(o)["beyond_sheet_mm"] == pytest.approx(list(o.beyond_sheet_mm), abs=1e-3)
+        assert abs(err_l) <= 1.96 * o.sigma_mm.length_mm
+        assert abs(err_w) <= 1.96 * o.sigma_mm.width_mm
+        reach = 1.96 * max(o.sigma_mm.length_mm, o.sigma_mm.width_mm)
+        assert any(
+            w.startswith(f"object {o.id} reaches the sheet's edge") and f"±{reach:.1f} mm" in w
+            for w in m.warnings
+        )
 
 
 def test_no_object_is_flagged_at_the_sheets_edge_where_the_paper_fills_the_frame() -> None:

@@ -33,6 +33,13 @@ RIVAL_RECT_VALLEY_FRACTION = 0.01
 # this much (mm) reaches it: it may go on beyond, over the table, where it is not always told
 # from the table (flag "sheet_edge")
 SHEET_EDGE_MIN_MM = 1.0
+# ... and its measures are good only to this fraction of the extent of its part over the table
+# (its 95 % interval reaches that much further): there the object is told from the table by
+# its colour alone, and a quarter of such objects read 1-10 mm off (a pen's tip lost on a dark
+# table, a box's side taking in some of the table). On the synthesized across_edge scenes
+# (seeds 1000+ to 50000+, 68 flagged objects) the 16 read 1 mm or more off erred by 0.02-0.24
+# of that extent, one by 0.54; one cut off at the edge, no part of it beyond, is not reached
+SHEET_EDGE_BEYOND_FRACTION = 0.25
 PARALLAX_REFERENCE_HEIGHT_MM = 10.0
 PARALLAX_WARN_FRACTION = 0.02
 # an outline whose edge is this many times wider than the markers' printed edge is soft: it

@@ -151,8 +151,11 @@ def measure_region(
     fmin = min(fmin, width)
     center_px = plane.to_image(center_mm[None, :])[0]
     flags = ["touches_border"] if r.touches_border else []
+    beyond_mm = None
     if r.at_sheet_edge_mm >= SHEET_EDGE_MIN_MM:
         flags.append("sheet_edge")
+        if r.beyond_sheet is not None:
+            beyond_mm = _extent_along(contour_mm[r.beyond_sheet], angle)
     # a rectangle nearly as small in another orientation: which one is the minimum turns on
     # the outline's noise (a box seen at an angle: a hexagon)
     rival = rival_rect(
@@ -186,7 +189,17 @@ def measure_region(
         softest_edge_px=r.softest_edge_px,
         rival_rect_mm=rival_mm,
         height_correction_mm=correction,
+        beyond_sheet_mm=beyond_mm,
     )
+
+
+def _extent_along(pts_mm: FloatArray, angle_deg: float) -> tuple[float, float]:
+    """(along the length, along the width) extent in mm of points on the plane, for a
+    rectangle whose long side makes ``angle_deg`` with the plane's x axis."""
+    a = np.radians(angle_deg)
+    u = np.array([np.cos(a), np.sin(a)])
+    v = np.array([-np.sin(a), np.cos(a)])
+    return float(np.ptp(pts_mm @ u)), float(np.ptp(pts_mm @ v))
 
 
 def with_uncertainty(

@@ -320,11 +320,7 @@ def _judge(
         flags: list[str] = []
         if o.touches_border:
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
-        if "sheet_edge" in o.flags:
-            warnings.append(
-                f"object {o.id} reaches the sheet's edge: where it lies across it onto the "
-                "table, its part there may be lost or cut short; lay it wholly on the sheet"
-            )
+        at_edge = len(warnings) if "sheet_edge" in o.flags else None  # its warning goes here
         if o.rival_rect_mm is not None:
             warnings.append(
                 f"object {o.id} fits two rectangles of nearly the same area, "
@@ -345,6 +341,20 @@ def _judge(
             lens_mm=lens_mm.get(o.id) if lens_mm else None,
             lens_bias_mm=lens_bias_mm.get(o.id) if lens_bias_mm else None,
         )
+        if at_edge is not None:
+            # its interval reaches part of the way across its part over the table (see
+            # config.SHEET_EDGE_BEYOND_FRACTION)
+            reach = (
+                f" (its size here ±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
+                if o.beyond_sheet_mm is not None
+                else ""
+            )
+            warnings.insert(
+                at_edge,
+                f"object {o.id} reaches the sheet's edge: where it lies across it onto the "
+                f"table, its part there may be lost or cut short{reach}; lay it wholly on the "
+                "sheet",
+            )
         if lens_bias_mm and o.id in lens_bias_mm:
             # flagged where the lens could move it beyond the rest of its 95 % interval
             bl, bw = abs(lens_bias_mm[o.id][0]), abs(lens_bias_mm[o.id][1])

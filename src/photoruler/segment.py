@@ -1702,11 +1702,13 @@ def segment_objects(
     obj = _split_at_paper_necks(obj, band, diff, tol, max(1, min_piece_px), paper)
     obj = _join_stripes(obj, diff, paper, tol, max(1, min_piece_px))
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
-    edge_strip = None
+    edge_strip = table = None
     if search_polygon_mm is None:
         blocked = marker_mask | paper  # never the table
         obj = _over_the_sheet_edge(obj, sheet, logimg, blocked, _DISC_5)
         edge_strip = _sheet_edge_strip(sheet, blocked)
+        if edge_strip is not None:  # the table, beyond the strip along the sheet's edge
+            table = (sheet == 0) & ~blocked & ~edge_strip
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1718,7 +1720,7 @@ def segment_objects(
         faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
         hued_near = cv2.dilate(hued.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
-    regions: list[tuple[float, FloatArray, bool, float, float, float]] = []
+    regions: list[tuple[float, FloatArray, bool, float, float, float, np.ndarray | None]] = []
     border = 2
     # the objects' coarse masks by label: a profile must not run into a neighbour
     obj_labels = np.zeros((h, w), np.int32) if len(cnts) > 1 else None
@@ -1765,7 +1767,11 @@ def segment_objects(
             if edge_strip is not None
             else 0.0
         )
-        regions.append((area_mm2, refined, touches, sharp, softest, at_edge))
+        beyond = None
+        if table is not None and at_edge > 0.0:
+            ri = np.clip(np.round(to_small(refined)).astype(int), 0, [w - 1, h - 1])
+            beyond = table[ri[:, 1], ri[:, 0]]
+        regions.append((area_mm2, refined, touches, sharp, softest, at_edge, beyond))
     regions.sort(key=lambda r: -r[0])
     out = [
         ObjectRegion(
@@ -1775,6 +1781,7 @@ def segment_objects(
             edge_sharpness_px=r[3],
             softest_edge_px=r[4],
             at_sheet_edge_mm=r[5],
+            beyond_sheet=r[6] if r[6] is not None and r[6].any() else None,
         )
         for k, r in enumerate(regions)
     ]

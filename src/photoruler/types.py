@@ -372,12 +372,22 @@ class ObjectRegion:
     # how much of its outline (mm on the plane) lies at the sheet's edge, where the paper
     # meets the table: the object may go on beyond it, unseen (0: none, or no table in view)
     at_sheet_edge_mm: float = 0.0
+    # per outline point: whether it lies over the table, beyond the sheet's edge (None: none)
+    beyond_sheet: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = as_points("contour_px", self.contour_px)
         if pts.shape[0] < 3:
             raise ConfigError(f"an object outline needs at least 3 points, got {pts.shape[0]}")
         object.__setattr__(self, "contour_px", pts)
+        if self.beyond_sheet is not None:
+            beyond = np.asarray(self.beyond_sheet, dtype=bool)
+            if beyond.shape != (pts.shape[0],):
+                raise ConfigError(
+                    f"beyond_sheet must hold one value per outline point ({pts.shape[0]}), "
+                    f"got shape {beyond.shape}"
+                )
+            object.__setattr__(self, "beyond_sheet", beyond)
 
 
 @dataclass(frozen=True, slots=True)
@@ -421,6 +431,10 @@ class ObjectMeasurement:
     # (length, width) the footprint correction took off the visible outline's, when a height
     # was given: the uncertainty stage scales its share of the error from it
     height_correction_mm: tuple[float, float] | None = None
+    # (along its length, along its width) extent of the outline's part over the table beyond
+    # the sheet's edge (flag "sheet_edge"): its measures are good only to a fraction of that
+    # (config.SHEET_EDGE_BEYOND_FRACTION; None: no such part)
+    beyond_sheet_mm: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))

@@ -25,13 +25,19 @@ Independent parts, added in quadrature:
 * the lens, when none was corrected but the markers' sides show barrel distortion too
   weakly to correct from (``lens.unapplied_barrel_k1``): the change the strongest ``k1``
   they leave possible makes (``lens_bias_mm``, from the pipeline), added whole like the
-  rival rectangle, since the lens moves every such object the same way.
+  rival rectangle, since the lens moves every such object the same way;
+* the part over the table, where an object lies across the sheet's edge (flag
+  ``sheet_edge``): there it is told from the table by its colour alone, and may be lost, cut
+  short or take in some of the table; ``config.SHEET_EDGE_BEYOND_FRACTION`` of that part's
+  extent along the length and the width (``ObjectMeasurement.beyond_sheet_mm``), and of its
+  bounding box for the area, added whole.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .config import SHEET_EDGE_BEYOND_FRACTION
 from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty
 
 EDGE_SIGMA_FLOOR_PX = 0.15
@@ -141,6 +147,14 @@ def object_uncertainty(
         rl += abs(lens_bias_mm[0]) / 1.96
         rw += abs(lens_bias_mm[1]) / 1.96
         ra = abs(lens_bias_mm[2]) / 1.96
+    if o.beyond_sheet_mm is not None:
+        # the part over the table beyond the sheet's edge may be lost or cut short, or take in
+        # some of the table: the interval reaches a fraction of that part's own extent further
+        # (its area by that fraction of the part's bounding box)
+        bl, bw = o.beyond_sheet_mm
+        rl += SHEET_EDGE_BEYOND_FRACTION * bl / 1.96
+        rw += SHEET_EDGE_BEYOND_FRACTION * bw / 1.96
+        ra += SHEET_EDGE_BEYOND_FRACTION * bl * bw / 1.96
     return Uncertainty(
         # the rival and the lens bias added whole, not in quadrature: the interval reaches
         # their values and then those values' own interval beyond

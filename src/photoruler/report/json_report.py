@@ -53,6 +53,9 @@ def object_dict(o: ObjectMeasurement) -> dict[str, Any]:
         "rival_rect_mm": None
         if o.rival_rect_mm is None
         else [_r(o.rival_rect_mm[0]), _r(o.rival_rect_mm[1])],
+        "beyond_sheet_mm": None
+        if o.beyond_sheet_mm is None
+        else [_r(o.beyond_sheet_mm[0]), _r(o.beyond_sheet_mm[1])],
         "flags": list(o.flags),
     }
     if o.sigma_mm is not None:
