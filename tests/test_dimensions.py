@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from conftest import match, measured_as_phone
-from photoruler.dimensions import footprint_from_outline, footprint_outline
+from photoruler.dimensions import footprint_from_outline, footprint_outline, measure_region
 from photoruler.errors import ConfigError
 from photoruler.geometry import convex_hull, min_area_rect, project_from_height
 from photoruler.report.json_report import object_dict
+from photoruler.types import ObjectRegion
 
 
 def _dense(poly: np.ndarray, step: float) -> np.ndarray:
@@ -115,3 +116,28 @@ def test_a_box_whose_outline_fits_two_rectangles_is_flagged_and_its_interval_hol
     # the other object, a rounded rect, is no hexagon
     others = [p[1] for p in match(truth.objects, m.objects) if p[0].name != "black_rect"]
     assert all(p is not None and p.rival_rect_mm is None for p in others)
+
+
+def test_the_part_over_the_table_is_measured_along_the_objects_own_axes() -> None:
+    """A 60 x 20 mm rect at 30 degrees whose last 15 mm lie over the table: flagged at the
+    sheet's edge, its part beyond measures 15 mm along its length and 20 mm along its width
+    (on the plane of a measured photo, the outline given in its pixels); without the flag's
+    millimetre at the edge it has none. A mask of the wrong length is refused."""
+    _, m = measured_as_phone(1000, "flat")
+    a = np.radians(30.0)
+    u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    corners = np.array([[-30, -10], [30, -10], [30, 10], [-30, 10]], float)
+    rect_mm = _dense(corners, 0.5) @ np.stack([u, v]) + [40.0, 80.0]
+    beyond = (rect_mm - [40.0, 80.0]) @ u > 15.0
+    contour_px = m.plane.to_image(rect_mm)
+    region = ObjectRegion(id=0, contour_px=contour_px, at_sheet_edge_mm=5.0, beyond_sheet=beyond)
+    o = measure_region(region, m.plane)
+    assert "sheet_edge" in o.flags and o.beyond_sheet_mm is not None
+    assert o.beyond_sheet_mm == pytest.approx((15.0, 20.0), abs=0.1)
+    o = measure_region(
+        ObjectRegion(id=0, contour_px=contour_px, at_sheet_edge_mm=0.5, beyond_sheet=beyond),
+        m.plane,
+    )
+    assert "sheet_edge" not in o.flags and o.beyond_sheet_mm is None
+    with pytest.raises(ConfigError, match="one value per outline point"):
+        ObjectRegion(id=0, contour_px=contour_px, beyond_sheet=beyond[:-1])

@@ -3,9 +3,12 @@ the terms an object's own circumstances add."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from conftest import measured_as_phone
 from photoruler.config import SHEET_EDGE_BEYOND_FRACTION
 from photoruler.uncertainty import _map_each, object_uncertainty
 
@@ -25,10 +28,6 @@ def test_the_interval_reaches_into_the_part_over_the_table() -> None:
     """An object lying across the sheet's edge: its 95 % interval reaches
     ``SHEET_EDGE_BEYOND_FRACTION`` of its part over the table's extent further, along its
     length and its width alike; its area's by that fraction of the part's bounding box."""
-    from dataclasses import replace
-
-    from conftest import measured_as_phone
-
     _, m = measured_as_phone(1000, "flat")
     o = m.objects[0]
     base = object_uncertainty(o, m.plane)
