@@ -320,7 +320,6 @@ def _judge(
         flags: list[str] = []
         if o.touches_border:
             warnings.append(f"object {o.id} touches the image border: its size is cut off")
-        at_edge = len(warnings) if "sheet_edge" in o.flags else None  # its warning goes here
         if o.rival_rect_mm is not None:
             warnings.append(
                 f"object {o.id} fits two rectangles of nearly the same area, "
@@ -341,7 +340,7 @@ def _judge(
             lens_mm=lens_mm.get(o.id) if lens_mm else None,
             lens_bias_mm=lens_bias_mm.get(o.id) if lens_bias_mm else None,
         )
-        if at_edge is not None:
+        if "sheet_edge" in o.flags:
             # its interval reaches part of the way across its part over the table (see
             # config.SHEET_EDGE_BEYOND_FRACTION)
             reach = (
@@ -349,8 +348,7 @@ def _judge(
                 if o.beyond_sheet_mm is not None
                 else ""
             )
-            warnings.insert(
-                at_edge,
+            warnings.append(
                 f"object {o.id} reaches the sheet's edge: where it lies across it onto the "
                 f"table, its part there may be lost or cut short{reach}; lay it wholly on the "
                 "sheet",

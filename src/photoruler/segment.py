@@ -1704,11 +1704,13 @@ def segment_objects(
     obj = _fill_holes_within(obj, holes, max(1, min_piece_px)) & (marker_mask == 0)
     edge_strip = table = None
     if search_polygon_mm is None:
-        blocked = marker_mask | paper  # never the table
-        obj = _over_the_sheet_edge(obj, sheet, logimg, blocked, _DISC_5)
-        edge_strip = _sheet_edge_strip(sheet, blocked)
-        if edge_strip is not None:  # the table, beyond the strip along the sheet's edge
-            table = (sheet == 0) & ~blocked & ~edge_strip
+        # beyond the sheet, where it is not a marker nor paper (the sheet's margin outside
+        # the searched area): the table
+        outside = ((sheet == 0) & (marker_mask == 0) & ~paper).view(np.uint8)
+        obj = _over_the_sheet_edge(obj, outside, logimg, _DISC_5)
+        edge_strip = _sheet_edge_strip(sheet, outside)
+        if edge_strip is not None:  # the table beyond the strip along the sheet's edge
+            table = (outside > 0) & ~edge_strip
     cnts, _ = cv2.findContours(obj, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
 
     # an object is enclosed by real edges; a blob cut out of a shadow by noise is not (an
@@ -1762,15 +1764,14 @@ def segment_objects(
         refined = _cut_small_loops(refined, LOOP_MAX_POINTS)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
-        at_edge = (
-            _at_the_sheet_edge_mm(plane, refined, edge_strip, to_small)
-            if edge_strip is not None
-            else 0.0
-        )
-        beyond = None
-        if table is not None and at_edge > 0.0:
+        at_edge, beyond = 0.0, None
+        if edge_strip is not None and table is not None:
+            # the refined outline's points in the working copy's pixels
             ri = np.clip(np.round(to_small(refined)).astype(int), 0, [w - 1, h - 1])
-            beyond = table[ri[:, 1], ri[:, 0]]
+            at_edge = _at_the_sheet_edge_mm(plane, refined, edge_strip[ri[:, 1], ri[:, 0]])
+            if at_edge > 0.0:
+                beyond = table[ri[:, 1], ri[:, 0]]
+                beyond = beyond if beyond.any() else None
         regions.append((area_mm2, refined, touches, sharp, softest, at_edge, beyond))
     regions.sort(key=lambda r: -r[0])
     out = [
@@ -1781,7 +1782,7 @@ def segment_objects(
             edge_sharpness_px=r[3],
             softest_edge_px=r[4],
             at_sheet_edge_mm=r[5],
-            beyond_sheet=r[6] if r[6] is not None and r[6].any() else None,
+            beyond_sheet=r[6],
         )
         for k, r in enumerate(regions)
     ]
@@ -1817,7 +1818,7 @@ def _colour_model(vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _over_the_sheet_edge(
-    obj: np.ndarray, sheet: np.ndarray, logimg: np.ndarray, blocked: np.ndarray, kernel: np.ndarray
+    obj: np.ndarray, outside: np.ndarray, logimg: np.ndarray, kernel: np.ndarray
 ) -> np.ndarray:
     """Objects lying over the sheet's edge, continued onto the table by their colour.
 
@@ -1830,10 +1831,10 @@ def _over_the_sheet_edge(
     part would be more than ``_ACROSS_GROWTH`` times the piece, which means the table itself
     looks like the object, or reaches no more than ``_ACROSS_MIN_DEPTH_PX`` beyond the sheet,
     the strip along its edge (shadows 40013: a dark rect beside the sheet's shadowed edge took
-    it in up to the corner, +50 %); then the piece stays as it is. ``blocked`` marks what is never
-    an object: the markers, and paper (the sheet's margin outside the searched area).
+    it in up to the corner, +50 %); then the piece stays as it is. ``outside`` (uint8) marks
+    the table: beyond the sheet, never a marker nor paper (the sheet's margin outside the
+    searched area).
     """
-    outside = ((sheet == 0) & (blocked == 0)).astype(np.uint8)
     if not outside.any():
         return obj
     _, lab = cv2.connectedComponents(obj, connectivity=8)
@@ -1868,13 +1869,12 @@ def _over_the_sheet_edge(
     return out
 
 
-def _sheet_edge_strip(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | None:
+def _sheet_edge_strip(sheet: np.ndarray, outside: np.ndarray) -> np.ndarray | None:
     """Mask of the strip along the sheet's edge where the paper meets the table (working px):
     from ``SHEET_EDGE_STRIP_IN_PX`` on the sheet mask to ``SHEET_EDGE_STRIP_OUT_PX`` beyond it
     (the paper's own edge lies 4-5 px beyond the mask, see ``_sheet``); None where no table
-    shows (the sheet fills the frame). ``blocked``: never the table (markers, paper outside
-    the sheet)."""
-    outside = ((sheet == 0) & (blocked == 0)).view(np.uint8)
+    shows (the sheet fills the frame). ``outside`` (uint8): the table, as
+    ``_over_the_sheet_edge`` takes it."""
     if not outside.any():
         return None
     k_in = np.ones((2 * SHEET_EDGE_STRIP_IN_PX + 1,) * 2, np.uint8)
@@ -1884,20 +1884,14 @@ def _sheet_edge_strip(sheet: np.ndarray, blocked: np.ndarray) -> np.ndarray | No
     return np.asarray((near_table & (sheet > 0)) | (near_sheet & (outside > 0)))
 
 
-def _at_the_sheet_edge_mm(
-    plane: Plane, outline_px: FloatArray, strip: np.ndarray, to_small: Callable[..., FloatArray]
-) -> float:
+def _at_the_sheet_edge_mm(plane: Plane, outline_px: FloatArray, hit: np.ndarray) -> float:
     """Length (mm on the plane) of a closed outline (full-resolution px, its points about a
-    working px apart, as refined outlines are) that lies in ``strip`` (working px, see
-    ``_sheet_edge_strip``). An outline crossing the sheet's edge spends a few mm there; one
-    cut off by it runs along it."""
-    pts = np.asarray(outline_px, float)
-    small = np.round(to_small(pts)).astype(int)
-    h, w = strip.shape
-    hit = strip[np.clip(small[:, 1], 0, h - 1), np.clip(small[:, 0], 0, w - 1)]
+    working px apart, as refined outlines are) whose points ``hit`` (per point) lie in the
+    strip along the sheet's edge (see ``_sheet_edge_strip``). An outline crossing the sheet's
+    edge spends a few mm there; one cut off by it runs along it."""
     if not hit.any():
         return 0.0
-    mm = plane.to_plane(pts)
+    mm = plane.to_plane(np.asarray(outline_px, float))
     step = np.linalg.norm(np.roll(mm, -1, axis=0) - mm, axis=1)
     return float(np.sum(step[hit & np.roll(hit, -1)]))  # segments with both ends in it
 
