@@ -3,6 +3,7 @@
     python benchmarks/accuracy.py                 # 20 scenes per category, all categories
     python benchmarks/accuracy.py --images 5 --categories flat,tilt_mid
     python benchmarks/accuracy.py --first-seed 30000 --no-real   # scenes never tuned on
+    python benchmarks/accuracy.py --square-marker 1.5 --no-real  # markers square to the pixels
 
 Every scene is rendered by ``photoruler.synth`` with a fixed seed, so a run is repeatable.
 Objects are judged against the scene's exact truth: the visible outline on the plane (which
@@ -31,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import photoruler
-from photoruler.synth import CATEGORIES, phone_exif, random_scene, render
+from photoruler.synth import CATEGORIES, phone_exif, random_scene, render, square_to_pixels
 from photoruler.types import CameraModel, LoadedImage
 from thesis_method import thesis_measure_objects
 
@@ -201,6 +202,18 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
     objs = [t for t in truth.objects if not t.touches_border]
     tally.truth += len(objs)
     pairs, fp = _match(objs, reported, kind, truth.camera)
+    # an object cut by the frame's border is not scored, nor is what is reported on it
+    cut = [t.contour_px.astype(np.float32) for t in truth.objects if t.touches_border]
+    if cut and fp:
+        matched = {id(r) for _, r in pairs}
+        fp -= sum(
+            1
+            for r in reported
+            if id(r) not in matched
+            and any(
+                cv2.pointPolygonTest(c, (float(r[2][0]), float(r[2][1])), False) >= 0 for c in cut
+            )
+        )
     tally.false_pos += fp
     tally.found += len(pairs)
     for t, r in pairs:
@@ -223,9 +236,12 @@ def run(
     exif: bool = True,
     first_seed: int = 1000,
     working_size_px: int | None = None,
+    square_deg: float | None = None,
 ) -> list[str]:
     """Run the benchmark; returns the markdown table lines (``working_size_px``: photoruler's
-    segmentation working copy, None for its default)."""
+    segmentation working copy, None for its default; ``square_deg``: each scene's camera
+    rolled so that its marker's top side lies within this many degrees of an image axis,
+    the offset drawn from the scene's seed, see ``photoruler.synth.square_to_pixels``)."""
     base = {"working_size_px": working_size_px} if working_size_px else {}
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
@@ -236,6 +252,9 @@ def run(
         for seed in range(n_images):
             kwargs = {"image_size_px": size} if size else {}
             scene = random_scene(first_seed + seed, cat, **kwargs)
+            if square_deg is not None:
+                off = np.random.default_rng(first_seed + seed).uniform(-square_deg, square_deg)
+                scene = square_to_pixels(scene, float(off))
             img, truth = render(scene)
             mk = scene.markers[0]
             # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
@@ -343,6 +362,14 @@ def main() -> None:
         default=None,
         help="long side (px) of photoruler's segmentation working copy (default: photoruler's own)",
     )
+    ap.add_argument(
+        "--square-marker",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="roll each camera so that the marker's top side lies within DEG degrees of an "
+        "image axis (a phone held square over a marker laid square: pixel locking)",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
@@ -353,6 +380,7 @@ def main() -> None:
         exif=not args.no_exif,
         first_seed=args.first_seed,
         working_size_px=args.working_size,
+        square_deg=args.square_marker,
     )
     real: list[str] = []
     if not args.no_real:

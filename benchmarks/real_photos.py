@@ -6,7 +6,10 @@ For each photo in ../shared/data/real (skipped when absent), the largest marker 
 reference; the other markers' sides and the centre-to-centre distances (within a board) are
 compared with the board's layout. Columns: median / max |error| % for plain OpenCV corners
 (no refinement), OpenCV's SUBPIX, CONTOUR and APRILTAG refinements, and photoruler's
-edge-line fit (the default).
+edge-line fit (the default); then how many of the centre distances from the reference to
+the other markers lie within photoruler's 95 % interval (``photoruler.measure`` with the
+reference as ``marker_id``: the plane's error bars, the part every object's size has from
+the markers; see ``realdata.interval_check``).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from realdata import PHOTOS, evaluate, real_root
+from realdata import PHOTOS, evaluate, interval_check, real_root
 
 METHODS = ("none", "subpix", "contour", "apriltag", "edges")
 
@@ -31,14 +34,15 @@ def real_table() -> list[str]:
     head = (
         "| photo | marker px | found | "
         + " | ".join("photoruler (edges)" if m == "edges" else f"OpenCV {m}" for m in METHODS)
-        + " |"
+        + " | truth in 95 % interval |"
     )
     lines = [
         "Real photos, one marker as reference: median / max |error| % of the other markers' sides and centre distances",
         "",
         head,
-        "|---|---|---|" + "---|" * len(METHODS),
+        "|---|---|---|" + "---|" * (len(METHODS) + 1),
     ]
+    inside, total = 0, 0
     pooled: dict[str, list[float]] = {m: [] for m in METHODS}
     pooled60: dict[str, list[float]] = {m: [] for m in METHODS}
     for p in PHOTOS:
@@ -57,16 +61,19 @@ def real_table() -> list[str]:
                     pooled60[m].extend(e)
             else:
                 cells.append("—")
+        check = interval_check(p, root)
+        inside, total = inside + check.inside, total + len(check.z)
+        cells.append(f"{check.inside}/{len(check.z)}" if len(check.z) else "—")
         lines.append(f"| {p.name} | {px:.0f} | {found} | " + " | ".join(cells) + " |")
     lines.append(
         "| **all, median** | | | "
         + " | ".join(f"{np.median(pooled[m]):.2f}" for m in METHODS)
-        + " |"
+        + f" | {inside}/{total} ({100 * inside / max(total, 1):.0f} %) |"
     )
     lines.append(
         "| **markers ≥ 60 px, median** | | | "
         + " | ".join(f"{np.median(pooled60[m]):.2f}" if pooled60[m] else "—" for m in METHODS)
-        + " |"
+        + " | |"
     )
     return lines
 

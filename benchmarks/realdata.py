@@ -163,3 +163,78 @@ def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
         np.asarray(sides),
         np.asarray(dists),
     )
+
+
+@dataclass(frozen=True)
+class IntervalCheck:
+    """The pipeline's own error bars against the layout, for one photo: each centre distance
+    from the reference marker to another (same board), in standard errors."""
+
+    photo: str
+    z: np.ndarray  # (measured - true) / sigma per distance
+
+    @property
+    def inside(self) -> int:
+        """How many truths lie within the 95 % interval."""
+        return int(np.sum(np.abs(self.z) <= 1.96))
+
+
+def interval_check(photo: RealPhoto, root: Path) -> IntervalCheck:
+    """Measure the photo as a user would (``photoruler.measure``, the largest marker as the
+    reference by ``marker_id``) and judge the plane's error bars on the other markers.
+
+    A distance's sigma is the plane's (the homography's covariance, from the reference
+    marker's corner noise, through ``plane_sigma_points``) and the other marker's own centre
+    noise (a corner's sigma over 2, at that marker's mm per px), in quadrature: the same
+    parts an object's size has from its plane.
+    """
+    import photoruler
+    from photoruler.io import load_image
+    from photoruler.markers import detect_markers
+    from photoruler.types import apply_homography
+    from photoruler.uncertainty import plane_sigma_points
+
+    img = load_image(root / photo.path)
+    dictionary = photo.dictionary
+    if dictionary.endswith(".yml"):
+        dictionary = str(root / dictionary)
+    dets = detect_markers(img.pixels, dictionary=dictionary, inverted=photo.inverted)
+    dets = [d for d in dets if d.id in photo.centres]
+    ids = [d.id for d in dets]
+    dets = [d for d in dets if ids.count(d.id) == 1]
+    if len(dets) < 2:
+        return IntervalCheck(photo.name, np.zeros(0))
+    ref = max(dets, key=lambda d: d.side_px)
+    m = photoruler.measure(
+        img,
+        marker_size_mm=photo.side,
+        dictionary=dictionary,
+        marker_id=ref.id,
+        inverted=photo.inverted,
+    )
+    plane = m.plane
+    hs = plane_sigma_points(plane)
+    placed = {q.id: q for q in plane.markers}
+    home = placed[ref.id].corners_px.mean(axis=0)
+    z = []
+    for q in plane.markers:
+        if q.id == ref.id or q.id not in photo.centres:
+            continue
+        if photo.groups.get(q.id, 0) != photo.groups.get(ref.id, 0):
+            continue
+        true = float(np.hypot(*np.subtract(photo.centres[q.id], photo.centres[ref.id])))
+        got = float(np.linalg.norm(q.center_mm - placed[ref.id].center_mm))
+        pts = np.array([home, q.corners_px.mean(axis=0)])
+        if plane.camera is not None and plane.camera.distortion:
+            pts = plane.camera.undistort(pts)
+        var = 0.0
+        if hs is not None:
+            d = np.array([np.linalg.norm(np.diff(apply_homography(h, pts), axis=0)) for h in hs])
+            k = len(hs) // 2
+            var = float(np.sum(((d[:k] - d[k:]) / 2.0) ** 2))
+        side_px = float(
+            np.mean(np.linalg.norm(np.roll(q.corners_px, -1, 0) - q.corners_px, axis=1))
+        )
+        own = plane.corner_sigma_px / 2.0 * float(np.mean(q.sides_mm)) / side_px
+        z.append((got - true) / np.sqrt(var + own**2))
+    return IntervalCheck(photo.name, np.asarray(z))

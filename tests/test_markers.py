@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from corners import synthetic_case
+from photoruler.errors import ConfigError
 from photoruler.markers import (
     _LOCK_MIN_PX,
     _fit_sides,
@@ -19,7 +20,8 @@ from photoruler.markers import (
     refine_corners_by_edges,
     refine_corners_by_model,
 )
-from realdata import PHOTOS, evaluate
+from photoruler.types import MarkerDetection
+from realdata import PHOTOS, evaluate, interval_check
 
 SEEDS = (0, 1)
 
@@ -157,10 +159,11 @@ def test_pixel_locking_is_fitted_and_taken_off(amp: float) -> None:
         for _ in range(6)
     ]
     nodes = _pooled_locking(samples)
-    if amp < _LOCK_MIN_PX:
-        assert nodes is None  # an unlocked photo is left alone
-        return
     assert nodes is not None  # the error, recovered from the sides' scatter alone
+    if amp < _LOCK_MIN_PX:
+        # an unlocked photo is left alone: what is fitted stays well under the threshold
+        assert np.abs(nodes).max() < 0.5 * _LOCK_MIN_PX
+        return
     phase = np.arange(1, len(nodes) + 1) / (2 * (len(nodes) + 1))
     assert np.abs(nodes + amp * np.sin(2 * np.pi * phase)).max() < 0.01
     plain, corrected = [], []
@@ -337,11 +340,44 @@ def test_edge_fit_reads_only_the_converted_window(category: str, monkeypatch) ->
     windowed = mk._refine_ours(case.image, found, case.dictionary, "edges")
     monkeypatch.setattr(mk, "_edges_reach_px", lambda pts, refinement: None)
     whole = mk._refine_ours(case.image, found, case.dictionary, "edges")
-    for (a, method_a, res_a, pts_a), (b, method_b, res_b, pts_b) in zip(
+    for (a, method_a, res_a, pts_a, lock_a), (b, method_b, res_b, pts_b, lock_b) in zip(
         windowed, whole, strict=True
     ):
-        assert method_a == method_b and res_a == res_b
+        assert method_a == method_b and res_a == res_b and lock_a == lock_b
         assert (a is None) == (b is None) and (a is None or np.array_equal(a, b))
         assert len(pts_a) == len(pts_b) and all(
             np.array_equal(p, q) for p, q in zip(pts_a, pts_b, strict=True)
         )
+
+
+@pytest.mark.parametrize(("seed", "locked"), [(1014, True), (1018, False)])
+def test_a_marker_says_how_much_locking_its_corners_keep(seed: int, locked: bool) -> None:
+    """small_marker 1014's marker has sides within 0.4 degrees of the pixel columns; 1018's
+    lies 43 degrees off the axes, where the crossings sample every phase and average it out."""
+    from photoruler.synth import random_scene, render
+
+    scene = random_scene(seed, "small_marker")
+    image, _ = render(scene)
+    (ref,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
+    if not locked:
+        assert ref.locking_px is None
+        return
+    # weaker than the threshold for taking it off, yet twice the usual corner noise
+    assert ref.locking_px is not None and 0.04 < ref.locking_px < _LOCK_MIN_PX
+
+
+def test_a_negative_locking_is_refused() -> None:
+    with pytest.raises(ConfigError, match="locking_px"):
+        MarkerDetection(
+            id=0, dictionary="DICT_5X5_50", corners_px=np.zeros((4, 2)), locking_px=-0.1
+        )
+
+
+def test_real_photo_whose_marker_keeps_the_locking_has_honest_error_bars(real_root) -> None:  # type: ignore[no-untyped-def]
+    """singlemarkersoriginal (iPhone, 35-44 px markers, 19 of 24 sides near a pixel axis):
+    its 0.09 px of locking is too weak to take off (taking it off made its sides worse, 2.8
+    to 4.3 %), and the distances to the other five markers lay 6 standard errors out with
+    the 0.02 px corner noise its residuals gave; with the locking as the noise, all inside."""
+    photo = next(p for p in PHOTOS if p.name == "singlemarkersoriginal")
+    check = interval_check(photo, real_root)
+    assert len(check.z) == 5 and check.inside == 5

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import cv2
 import numpy as np
@@ -24,6 +24,7 @@ from photoruler.synth import (
     render,
     save_scene,
     scene_truth,
+    square_to_pixels,
 )
 from photoruler.synth import geometry as geo
 from photoruler.types import apply_homography
@@ -328,3 +329,37 @@ def test_save_scene(tmp_path: object) -> None:
     assert doc["image"] == png.name and doc["category"] == "flat"
     assert len(doc["objects"]) == len(truth.objects)
     assert cv2.imread(str(png)).shape == img.shape
+
+
+@pytest.mark.parametrize("category", ["flat", "tilt_steep", "small_marker"])
+@pytest.mark.parametrize("off_deg", [0.0, 1.2, -30.0])
+def test_a_scene_turned_square_to_the_pixels(category: str, off_deg: float) -> None:
+    """The rendered marker's top side runs ``off_deg`` from the image's x axis (or y), and
+    nothing but the camera's roll changed."""
+    scene = random_scene(7, category)
+    turned = square_to_pixels(scene, off_deg)
+    for f in fields(scene):  # Scene compares by identity: field by field
+        if f.name != "camera":
+            assert getattr(turned, f.name) == getattr(scene, f.name), f.name
+    assert turned.camera == replace(scene.camera, roll_deg=turned.camera.roll_deg)
+    _, truth = render(replace(turned, supersample=1))
+    tl, tr = truth.markers[0].corners_px[:2]
+    angle = math.degrees(math.atan2(tr[1] - tl[1], tr[0] - tl[0]))
+    assert (angle + 45.0) % 90.0 - 45.0 == pytest.approx(off_deg, abs=1e-3)
+
+
+def test_a_scene_cannot_be_turned_square_by_45_degrees_or_more() -> None:
+    with pytest.raises(ConfigError, match="off_deg"):
+        square_to_pixels(random_scene(7, "flat"), 45.0)
+
+
+def test_a_scene_turned_square_keeps_its_marker_in_the_frame() -> None:
+    """flat 1006: the least roll squaring its marker would turn it half out of the top of
+    the frame (corners at y = -46 px); a quarter turn more keeps it in."""
+    scene = random_scene(1006, "flat")
+    turned = square_to_pixels(scene, 0.7)
+    w, h = scene.camera.image_size_px
+    px = turned.camera.project(
+        np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) * scene.markers[0].size_mm
+    )
+    assert np.all(px > 0) and np.all(px < [w - 1, h - 1])

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import measured_as_phone
+from conftest import match, measured_as_phone
 from photoruler.config import SHEET_EDGE_BEYOND_FRACTION
 from photoruler.uncertainty import _map_each, object_uncertainty
 
@@ -39,3 +39,22 @@ def test_the_interval_reaches_into_the_part_over_the_table() -> None:
     assert 1.96 * (wide.area_mm2 - base.area_mm2) == pytest.approx(
         240.0 * SHEET_EDGE_BEYOND_FRACTION
     )
+
+
+def test_a_marker_side_that_keeps_the_pixel_locking_widens_the_plane_part() -> None:
+    """small_marker 1014: a 74 px marker two of whose sides lie within 0.4 degrees of the
+    pixel columns, crossing half a column each. The photo's locking error (about 0.075 px) is
+    too weak to take off, so those sides' lines keep its shift and tilt: the corners come out
+    0.043 px rms off, against the 0.02 px the usual noise estimate gives, and the three
+    objects, all beyond the marker, read 0.4-4 % large, their truths 2-4 standard errors out.
+    With the locking left in taken as the corner noise, each truth is inside its interval."""
+    truth, m = measured_as_phone(1014, "small_marker")
+    assert m.plane.corner_sigma_px > 0.06  # the locking left in, not the 0.02 px floor
+    pairs = [(t, o) for t, o, _ in match(truth.objects, m.objects) if o is not None]
+    assert len(pairs) == 3
+    worst = max(abs(o.length_mm - t.visible.length_mm) / t.visible.length_mm for t, o in pairs)
+    assert worst > 0.03  # a wrong number that the error bars must own up to
+    for t, o in pairs:
+        assert o.sigma_mm is not None
+        assert abs(o.length_mm - t.visible.length_mm) <= 1.96 * o.sigma_mm.length_mm
+        assert abs(o.width_mm - t.visible.width_mm) <= 1.96 * o.sigma_mm.width_mm

@@ -18,7 +18,9 @@ Along a tilted side this averages out; a side within a few degrees of a pixel ax
 shift and tilt, putting a 24 px marker's corners 0.3 px off. So the locking error, a
 periodic function of the sub-pixel phase, is fitted to the sides of all markers of the
 photo together and taken off the sides that cross fewer than 3 pixel rows or columns
-(see ``_fit_sides``). Photos with less than 0.1 px of it are left as they are.
+(see ``_fit_sides``). Photos with less than 0.1 px of it are left as they are, and a
+marker with such a side then reports that much as ``locking_px``, the noise its corners
+keep.
 
 Corner refinement ``"model"`` starts from the edge fit and fits a rendered model of the
 whole marker (its known cells and a strip of quiet zone, mapped through the corners'
@@ -37,7 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -223,17 +225,18 @@ def detect_markers(
         found.append((int(i), pts))
     out: list[MarkerDetection] = []
     if ours:
-        for (marker_id, pts), (refined, method, residual, side_pts) in zip(
+        for (marker_id, pts), r in zip(
             found, _refine_ours(full, found, dictionary, refinement), strict=True
         ):
             out.append(
                 MarkerDetection(
                     id=marker_id,
                     dictionary=name,
-                    corners_px=pts if refined is None else refined,
-                    refinement=method,
-                    edge_residual_px=residual,
-                    side_points_px=side_pts,
+                    corners_px=pts if r.corners_px is None else r.corners_px,
+                    refinement=r.method,
+                    edge_residual_px=r.residual_px,
+                    side_points_px=r.side_points_px,
+                    locking_px=r.locking_px,
                 )
             )
     else:
@@ -279,18 +282,34 @@ def _side_residual_px(fits: list[_Inliers]) -> float | None:
     return float(np.sqrt(np.mean(np.square(res)))) if res else None
 
 
+class _Refined(NamedTuple):
+    """One marker's corners from ``_refine_ours`` (None: ours could not fit), as
+    ``MarkerDetection``'s fields."""
+
+    corners_px: FloatArray | None
+    method: str
+    residual_px: float | None
+    side_points_px: tuple[FloatArray, ...]
+    locking_px: float | None
+
+
 def _refine_ours(
     image: np.ndarray, found: list[tuple[int, FloatArray]], dictionary: str, refinement: str
-) -> list[tuple[FloatArray | None, str, float | None, tuple[FloatArray, ...]]]:
-    """Edge-line fit, then (for "model", or small markers) the model fit; what was used; and
-    the side points the edge fit last used (full-image px; () where it failed).
+) -> list[_Refined]:
+    """Edge-line fit, then (for "model", or small markers) the model fit; what was used; the
+    side points the edge fit last used (full-image px; () where it failed); and the locking
+    error left in its corners.
 
     The pixel-locking error of the edge points (see ``_fit_sides``) is a property of the
     camera and the photo's sharpness, not of one marker: it is fitted to the edge points of
     all markers together, and where it reaches ``_LOCK_MIN_PX`` every marker is refitted
     with it taken off. Weaker locking is left alone: on the real photos with 0.02-0.09 px
     of it (sharp industrial camera, phone photos) taking it off did not make the corners
-    better, while the 640x480 webcam JPEGs have 0.2-0.3 px.
+    better (the iPhone photo's sides went from 2.8 to 4.3 % median error), while the
+    640x480 webcam JPEGs have 0.2-0.3 px. It is not gone, though: a marker with a side that
+    crosses fewer than ``_LOCK_MAX_SWEEP_PX`` rows keeps up to about that much of it in its
+    corners, and its ``locking_px`` says how much (the pipeline takes it as the corners'
+    noise where that is larger; see ``MarkerDetection.locking_px``).
     """
     bits = _marker_bits(dictionary)
     rois = [_roi(image, pts, reach_px=_edges_reach_px(pts, refinement)) for _, pts in found]
@@ -300,10 +319,21 @@ def _refine_ours(
     ]
     # each fit's plain line fits of its last side points are reused, not refitted
     fitted = [f for f in first if f[0] is not None]
-    locking = _pooled_locking([(f[1], f[2]) for f in fitted], fits=[f[3] for f in fitted])
-    out: list[tuple[FloatArray | None, str, float | None, tuple[FloatArray, ...]]] = []
+    nodes = _pooled_locking([(f[1], f[2]) for f in fitted], fits=[f[3] for f in fitted])
+    amplitude = None if nodes is None else float(np.max(np.abs(nodes)))
+    strong = amplitude is not None and amplitude >= _LOCK_MIN_PX
+    locking = nodes if strong else None
+    out: list[_Refined] = []
     for (marker_id, pts), (roi, off), fit in zip(found, rois, first, strict=True):
         residual = _side_residual_px(fit[3]) if fit[0] is not None else None
+        # the weak locking left in: only sides crossing few rows (or columns) keep it
+        left = (
+            amplitude
+            if amplitude is not None
+            and not strong
+            and any(_locked_side(p, n) for p, n in zip(fit[1], fit[2], strict=True))
+            else None
+        )
         side_pts = tuple(p + off for p in fit[1]) if fit[0] is not None else ()
         local = pts - off
         edges = fit[0]
@@ -320,14 +350,20 @@ def _refine_ours(
             if model is not None and float(np.max(np.linalg.norm(model - local, axis=1))) <= max(
                 2.0, 0.15 * side
             ):
-                out.append((model + off, "model", residual, side_pts))
+                out.append(_Refined(model + off, "model", residual, side_pts, left))
                 continue
         out.append(
-            (None, "none", None, side_pts)
+            _Refined(None, "none", None, side_pts, None)
             if edges is None
-            else (edges + off, "edges", residual, side_pts)
+            else _Refined(edges + off, "edges", residual, side_pts, left)
         )
     return out
+
+
+def _locked_side(pts: FloatArray, inward: FloatArray) -> bool:
+    """Whether a side's line keeps the locking error: near a pixel axis, crossing fewer
+    than ``_LOCK_MAX_SWEEP_PX`` rows (or columns), too few to average it out."""
+    return _near_axis(inward) and _phase_sweep(pts) < _LOCK_MAX_SWEEP_PX
 
 
 def _edges_reach_px(pts: FloatArray, refinement: str) -> float | None:
@@ -691,8 +727,9 @@ def _pooled_locking(
     nodes jointly with a line per side (eliminated side by side), the error taken at the
     points' feet on the current lines; the nodes are then made monotone (``_monotone``) and
     the lines refitted with them (``_Side.solve``), for ``_LOCK_ROUNDS`` rounds. None when
-    no side is near a pixel axis, or when the error stays under ``_LOCK_MIN_PX``. ``fits``:
-    each marker's sides' ``_fit_line_inliers``, when already made.
+    no side is near a pixel axis (or the fit is ill-posed); where a round's error stays
+    under ``_LOCK_MIN_PX`` (too weak to take off, see ``_refine_ours``), that round's nodes.
+    ``fits``: each marker's sides' ``_fit_line_inliers``, when already made.
     """
     if not any(_near_axis(inward) for _, normals in samples for inward in normals):
         return None  # every basis is zero (the usual case): nothing to fit
@@ -719,7 +756,7 @@ def _pooled_locking(
             return None
         nodes = _monotone(np.linalg.solve(ata, atb))
         if float(np.max(np.abs(nodes))) < _LOCK_MIN_PX:
-            return None  # too weak to take off (see _refine_ours)
+            return nodes  # too weak to take off (see _refine_ours): not refitted
         for side in sides:
             side.solve(nodes)
     return nodes

@@ -117,12 +117,17 @@ def measure_image(
     elif opts.marker_id is None:
         layout = find_layout([d.id for d in detections], opts.dictionary, strict=False)
     ref = max(detections, key=lambda d: d.side_px)
-    # the corner noise: the reference's side fit residual from detection, else resampled
+    # the corner noise: the reference's side fit residual from detection, else resampled;
+    # at least the pixel locking left in its corners (a third of the residual is the usual
+    # noise, but a side crossing few pixel rows keeps the locking's shift and tilt, which
+    # the residual cannot show)
     sigma_px = (
         ref.edge_residual_px
         if ref.edge_residual_px is not None
         else edge_residual_px(pixels, ref.corners_px)[0]
-    )
+    ) / 3.0
+    if ref.locking_px is not None:
+        sigma_px = max(sigma_px, ref.locking_px)
     fit = partial(
         fit_plane,
         detections,
@@ -131,7 +136,7 @@ def measure_image(
         reference_id=opts.marker_id,
         layout=layout,
         exif=image.exif,
-        corner_sigma_px=float(np.clip(sigma_px / 3.0, 0.02, 2.0)),
+        corner_sigma_px=float(np.clip(sigma_px, 0.02, 2.0)),
     )
     plane = fit(camera=camera)
     # the lens fit's own error: the plane again with k1 one (relative) sigma smaller (or

@@ -127,9 +127,15 @@ class MarkerDetection:
     # the sub-pixel edge points (full-image px, in order along each side) the four sides
     # were fitted to, side k running from corner k to corner k + 1; () where no side fit ran
     side_points_px: tuple[FloatArray, ...] = ()
+    # the pixel locking (px) left in the corners: the photo's locking error, fitted to all
+    # markers' sides but too weak to take off, where a side of this marker crosses so few
+    # pixel rows (or columns) that its line can shift and tilt by about that much; else None
+    locking_px: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
+        if self.locking_px is not None and not self.locking_px >= 0:
+            raise ConfigError(f"locking_px must be >= 0 or None, got {self.locking_px}")
         if self.side_points_px and len(self.side_points_px) != 4:
             raise ConfigError(
                 f"side_points_px must hold the four sides' points, got {len(self.side_points_px)}"

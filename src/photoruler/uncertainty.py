@@ -65,23 +65,37 @@ def _map_each(hs: FloatArray, pts: FloatArray) -> FloatArray:
     return out
 
 
-def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float]:
-    """1-sigma of (length, width, area) from the homography's covariance alone (mm, mm²)."""
+def plane_sigma_points(plane: Plane) -> FloatArray | None:
+    """The plane's homography moved one standard deviation either way along each
+    eigenvector of its covariance: ``(2K, 3, 3)``, the K moved one way first, then the K
+    moved the other way; None without a (finite, non-zero) covariance.
+
+    A measure ``f`` taken through each has the 1-sigma
+    ``sqrt(sum(((f[:K] - f[K:]) / 2) ** 2))`` from the plane (map the points undistorted,
+    as ``Plane.to_plane`` does, when ``plane.camera`` has distortion).
+    """
     cov = plane.covariance
     if cov is None or not np.all(np.isfinite(cov)):
+        return None
+    lam, vec = np.linalg.eigh(0.5 * (cov + cov.T))
+    steps = (np.sqrt(np.clip(lam, 0.0, None))[:, None] * vec.T)[lam > 0]  # (K, 8)
+    if len(steps) == 0:
+        return None
+    base = (plane.image_to_plane / plane.image_to_plane[2, 2]).ravel()[:8]
+    hs = np.concatenate([base + steps, base - steps])
+    return np.concatenate([hs, np.ones((len(hs), 1))], axis=1).reshape(-1, 3, 3)
+
+
+def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float]:
+    """1-sigma of (length, width, area) from the homography's covariance alone (mm, mm²)."""
+    hs = plane_sigma_points(plane)
+    if hs is None:
         return 0.0, 0.0, 0.0
     pts = o.contour_px
     if len(pts) > _OUTLINE_POINTS:
         pts = pts[:: len(pts) // _OUTLINE_POINTS]
     if plane.camera is not None and plane.camera.distortion:
         pts = plane.camera.undistort(pts)
-    lam, vec = np.linalg.eigh(0.5 * (cov + cov.T))
-    steps = (np.sqrt(np.clip(lam, 0.0, None))[:, None] * vec.T)[lam > 0]  # (K, 8)
-    if len(steps) == 0:
-        return 0.0, 0.0, 0.0
-    base = (plane.image_to_plane / plane.image_to_plane[2, 2]).ravel()[:8]
-    hs = np.concatenate([base + steps, base - steps])
-    hs = np.concatenate([hs, np.ones((len(hs), 1))], axis=1).reshape(-1, 3, 3)
     mm = _map_each(hs, pts)  # (2K, N, 2)
     # the rectangle keeps its orientation: its sides' extents along the long and short axes
     a = np.radians(o.angle_deg)
@@ -94,7 +108,7 @@ def _plane_part(o: ObjectMeasurement, plane: Plane) -> tuple[float, float, float
     x_next = np.concatenate([x[:, 1:], x[:, :1]], axis=1)  # np.roll(x, -1, axis=1), faster
     y_next = np.concatenate([y[:, 1:], y[:, :1]], axis=1)
     area = 0.5 * np.abs(np.sum(x * y_next - y * x_next, axis=1))
-    k = len(steps)
+    k = len(hs) // 2
     return tuple(  # type: ignore[return-value]
         float(np.sqrt(np.sum(((f[:k] - f[k:]) / 2.0) ** 2))) for f in (length, width, area)
     )

@@ -21,7 +21,7 @@ Examples:
 
 from __future__ import annotations
 
-from .generate import CATEGORIES, demo_scene, random_scene
+from .generate import CATEGORIES, demo_scene, random_scene, square_to_pixels
 from .mat import mat_layout_name, mat_offset_mm, mat_scene
 from .render import render, scene_truth
 from .scene import (
@@ -65,4 +65,5 @@ __all__ = [
     "render",
     "save_scene",
     "scene_truth",
+    "square_to_pixels",
 ]

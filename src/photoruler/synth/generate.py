@@ -392,6 +392,36 @@ def random_scene(
     )
 
 
+def square_to_pixels(scene: Scene, off_deg: float = 0.0) -> Scene:
+    """The scene with its camera rolled so that the reference marker's top side (TL -> TR)
+    runs ``off_deg`` degrees from the nearest image axis, as when a phone is held square
+    over a marker laid square on the table. Such sides cross few pixel rows or columns, so
+    their edge crossings sample few sub-pixel phases (see ``photoruler.markers``: pixel
+    locking). The roll turns the image about its centre: of the four such rolls, the least
+    that keeps the marker (and a quiet zone's width around it) inside the frame is taken, the
+    least of all where none does; an object turned out of the frame is one of the truth's
+    ``touches_border`` objects.
+    """
+    if not -45.0 < off_deg < 45.0:
+        raise ConfigError(f"off_deg must be in (-45, 45), got {off_deg}")
+    side = scene.markers[0].size_mm
+    square = np.array([[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]])
+    w, h = scene.camera.image_size_px
+    turned = []
+    for quarter in (0.0, 90.0, -90.0, 180.0):
+        cam = replace(scene.camera, roll_deg=scene.camera.roll_deg + quarter)
+        for _ in range(4):  # the side's angle follows the roll nearly one for one
+            a, b = cam.project(square[:2])
+            angle = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+            off = (angle + 45.0) % 90.0 - 45.0
+            cam = replace(cam, roll_deg=cam.roll_deg + off - off_deg)
+        px = cam.project(square)
+        margin = float(np.mean(np.linalg.norm(np.roll(px, -1, axis=0) - px, axis=1))) / 7.0
+        inside = bool(np.all((px >= margin) & (px <= np.array([w - 1, h - 1]) - margin)))
+        turned.append((not inside, abs(cam.roll_deg - scene.camera.roll_deg), cam))
+    return replace(scene, camera=min(turned, key=lambda t: t[:2])[2])
+
+
 def _try_layout(
     rng: np.random.Generator, prof: _Profile, category: str, size: tuple[int, int]
 ) -> _Layout | None:
