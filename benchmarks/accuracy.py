@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -237,11 +237,13 @@ def run(
     first_seed: int = 1000,
     working_size_px: int | None = None,
     square_deg: float | None = None,
+    tone_curve: str | None = None,
 ) -> list[str]:
     """Run the benchmark; returns the markdown table lines (``working_size_px``: photoruler's
     segmentation working copy, None for its default; ``square_deg``: each scene's camera
     rolled so that its marker's top side lies within this many degrees of an image axis,
-    the offset drawn from the scene's seed, see ``photoruler.synth.square_to_pixels``)."""
+    the offset drawn from the scene's seed, see ``photoruler.synth.square_to_pixels``;
+    ``tone_curve``: each scene's ``Scene.tone_curve``, e.g. "srgb")."""
     base = {"working_size_px": working_size_px} if working_size_px else {}
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
@@ -255,6 +257,8 @@ def run(
             if square_deg is not None:
                 off = np.random.default_rng(first_seed + seed).uniform(-square_deg, square_deg)
                 scene = square_to_pixels(scene, float(off))
+            if tone_curve is not None:
+                scene = replace(scene, tone_curve=tone_curve)
             img, truth = render(scene)
             mk = scene.markers[0]
             # what a phone photo carries: the 35 mm equivalent focal length in its EXIF
@@ -370,6 +374,13 @@ def main() -> None:
         help="roll each camera so that the marker's top side lies within DEG degrees of an "
         "image axis (a phone held square over a marker laid square: pixel locking)",
     )
+    ap.add_argument(
+        "--tone-curve",
+        choices=["srgb"],
+        default=None,
+        help="render each photo as a camera does: light integrated and blurred, then "
+        "encoded (Scene.tone_curve)",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
@@ -381,6 +392,7 @@ def main() -> None:
         first_seed=args.first_seed,
         working_size_px=args.working_size,
         square_deg=args.square_marker,
+        tone_curve=args.tone_curve,
     )
     real: list[str] = []
     if not args.no_real:

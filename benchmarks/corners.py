@@ -7,7 +7,8 @@ compares the detected corners of the reference marker with ``truth.markers[0].co
 Besides the generator's own categories there are two made from ``small_marker`` scenes:
 ``tiny`` (the image shrunk 3x with area averaging, then JPEG quality 80: markers 20-30 px,
 like the 640x480 webcam photos) and ``tiny_blur`` (shrunk 2.5x, extra blur sigma 0.8 px,
-JPEG 70). Columns: mean / max corner error in px, the mean side bias in % of the side
+JPEG 70), and ``flat+srgb`` and ``small_marker+srgb``, rendered with ``tone_curve="srgb"``
+(light blurred, then encoded, as a camera does). Columns: mean / max corner error in px, the mean side bias in % of the side
 (negative = the marker comes out too small), and the mean time per image of detection plus
 refinement in ms.
 """
@@ -16,14 +17,23 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
 import numpy as np
 
 METHODS = ("none", "subpix", "contour", "apriltag", "edges", "model")
-CATEGORIES = ("flat", "tilt_steep", "small_marker", "lens", "tiny", "tiny_blur")
+CATEGORIES = (
+    "flat",
+    "tilt_steep",
+    "small_marker",
+    "lens",
+    "tiny",
+    "tiny_blur",
+    "flat+srgb",
+    "small_marker+srgb",
+)
 _DERIVED = {"tiny": (3.0, 0.0, 80), "tiny_blur": (2.5, 0.8, 70)}  # factor, blur, JPEG
 
 
@@ -48,8 +58,11 @@ def synthetic_case(seed: int, category: str) -> Case:
     """The rendered scene ``(seed, category)`` (see module doc for the derived categories)."""
     from photoruler.synth import random_scene, render
 
-    base = "small_marker" if category in _DERIVED else category
+    base, _, tone = category.partition("+")
+    base = "small_marker" if base in _DERIVED else base
     scene = random_scene(seed, base)
+    if tone:  # rendered as a camera does: the light blurred, then encoded
+        scene = replace(scene, tone_curve=tone)
     image, truth = render(scene)
     image = np.asarray(image)
     m = truth.markers[0]

@@ -363,3 +363,38 @@ def test_a_scene_turned_square_keeps_its_marker_in_the_frame() -> None:
         np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) * scene.markers[0].size_mm
     )
     assert np.all(px > 0) and np.all(px < [w - 1, h - 1])
+
+
+def test_a_camera_tone_curve_moves_a_dark_edge_but_no_flat_level() -> None:
+    """``tone_curve="srgb"``: light integrated and blurred, then encoded. Far from any edge
+    the levels are the plain render's; at an edge the 50 % level lies on the dark side, so a
+    marker's black square reads small (flat 1002, blur 1.1 px: 0.8 % on a 159 px side)."""
+    from photoruler.markers import detect_markers
+
+    scene = random_scene(1002, "flat")
+    plain, truth = render(scene)
+    toned, toned_truth = render(replace(scene, tone_curve="srgb"))
+    assert toned_truth.tone_curve == "srgb" and truth.tone_curve is None
+    # without noise or JPEG: where a 9x9 box sees the levels change by under 2, the two
+    # agree to a level
+    quiet = replace(scene, noise_sigma=0.0, jpeg_quality=None)
+    a, b = render(quiet)[0], render(replace(quiet, tone_curve="srgb"))[0]
+    box = np.ones((9, 9), np.uint8)
+    spread = (cv2.dilate(a, box) - cv2.erode(a, box)).max(axis=2)
+    flat = spread < 2
+    assert flat.mean() > 0.2
+    assert np.abs(a.astype(int) - b.astype(int))[flat].max() <= 1
+
+    def side_error(image: np.ndarray) -> float:
+        (d,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
+        c, t = d.corners_px, truth.markers[0].corners_px
+        sides = [np.linalg.norm(np.roll(p, -1, 0) - p, axis=1).mean() for p in (c, t)]
+        return float(sides[0] / sides[1] - 1.0)
+
+    assert abs(side_error(plain)) < 2e-4
+    assert side_error(toned) < -0.005
+
+
+def test_an_unknown_tone_curve_is_refused() -> None:
+    with pytest.raises(ConfigError, match="tone_curve"):
+        replace(random_scene(1, "flat"), tone_curve="gamma")

@@ -10,6 +10,8 @@ Convention:
 
 Pipeline: table -> sheet -> markers -> inks (print, fingers) -> dust specks -> soft shadows -> objects (far to near) ->
 [distortion] -> reduce -> light field and vignetting -> optical blur -> sensor noise -> [JPEG].
+With ``Scene.tone_curve="srgb"`` the canvas is decoded to linear light first, and reduced,
+distorted and blurred as light, then encoded, before the light field.
 """
 
 from __future__ import annotations
@@ -535,8 +537,21 @@ def _light_field(scene: Scene) -> np.ndarray:
     return np.ascontiguousarray(field)
 
 
-def _sensor(scene: Scene, img: np.ndarray) -> ImageArray:
-    if scene.blur_sigma_px > 0:
+def srgb_to_linear(levels: np.ndarray) -> np.ndarray:
+    """sRGB-encoded levels 0-255 to linear light 0-1 (IEC 61966-2-1), float32."""
+    v = np.clip(np.asarray(levels, np.float32) / 255.0, 0.0, 1.0)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(light: np.ndarray) -> np.ndarray:
+    """Linear light 0-1 to sRGB-encoded levels 0-255, float32 (inverse of srgb_to_linear)."""
+    v = np.clip(np.asarray(light, np.float32), 0.0, 1.0)
+    enc = np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
+    return (255.0 * enc).astype(np.float32)
+
+
+def _sensor(scene: Scene, img: np.ndarray, *, blurred: bool = False) -> ImageArray:
+    if scene.blur_sigma_px > 0 and not blurred:
         img = cv2.GaussianBlur(img, (0, 0), scene.blur_sigma_px)
     if scene.noise_sigma > 0:
         rng = np.random.default_rng([scene.seed, 41])
@@ -582,11 +597,18 @@ def render(scene: Scene, *, supersample: int | None = None) -> tuple[ImageArray,
     ]
     for i in np.argsort(depth)[::-1]:
         _draw_object(cv, scene, scene.objects[int(i)])
+    if scene.tone_curve == "srgb":  # integrate and blur the light, then encode it
+        cv.image = srgb_to_linear(cv.image)
     hi = _distort_canvas(cv) if scene.camera.distorted else cv.image
     w, h = scene.camera.image_size_px
     low = hi if ss == 1 else cv2.resize(hi, (w, h), interpolation=cv2.INTER_AREA)
+    blurred = scene.tone_curve == "srgb"
+    if blurred:
+        if scene.blur_sigma_px > 0:
+            low = cv2.GaussianBlur(low, (0, 0), scene.blur_sigma_px)
+        low = linear_to_srgb(low)
     low = low * _light_field(scene)[..., None]
-    return _sensor(scene, low), truth
+    return _sensor(scene, low, blurred=blurred), truth
 
 
 # --------------------------------------------------------------------------- truth
@@ -785,4 +807,5 @@ def scene_truth(scene: Scene, *, supersample: int | None = None) -> Truth:
         supersample=int(supersample if supersample is not None else scene.supersample),
         noise_sigma=scene.noise_sigma,
         blur_sigma_px=scene.blur_sigma_px,
+        tone_curve=scene.tone_curve,
     )

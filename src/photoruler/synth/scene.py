@@ -440,6 +440,11 @@ class Scene:
     blur_sigma_px: float = 0.7  # optical blur, output pixels
     jpeg_quality: int | None = None
     supersample: int = 3
+    # None: the drawn levels are integrated and blurred as they are; "srgb": they are a
+    # camera's sRGB-encoded output, so pixel integration and optical blur act on the light
+    # they encode and the sensor's tone curve is applied after (an edge's 50 % level then
+    # lies on its dark side of the true edge, as in real photos); flat areas keep their levels
+    tone_curve: str | None = None
     seed: int = 0  # seeds the sensor noise
     category: str = "custom"
     inks: tuple[Ink, ...] = ()
@@ -458,6 +463,8 @@ class Scene:
             raise ConfigError("the first marker defines the frame: tl_mm=(0, 0), rotation_deg=0")
         if not 1 <= self.supersample <= 8:
             raise ConfigError(f"supersample must be in 1..8, got {self.supersample}")
+        if self.tone_curve not in (None, "srgb"):
+            raise ConfigError(f"tone_curve must be None or 'srgb', got {self.tone_curve!r}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ConfigError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         object.__setattr__(self, "markers", tuple(self.markers))

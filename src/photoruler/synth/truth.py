@@ -134,6 +134,7 @@ class Truth(_ToDict):
     supersample: int
     noise_sigma: float
     blur_sigma_px: float
+    tone_curve: str | None = None  # see Scene.tone_curve
 
     @property
     def reference(self) -> MarkerTruth:
