@@ -381,3 +381,27 @@ def test_real_photo_whose_marker_keeps_the_locking_has_honest_error_bars(real_ro
     photo = next(p for p in PHOTOS if p.name == "singlemarkersoriginal")
     check = interval_check(photo, real_root)
     assert len(check.z) == 5 and check.inside == 5
+
+
+@pytest.mark.parametrize("tone", [None, "srgb"])
+def test_a_markers_cells_show_how_far_its_dark_squares_shrink(tone: str | None) -> None:
+    """flat 1002 (blur 1.1 px): rendered as a camera does (light blurred, then encoded), the
+    marker's black square reads 0.8 % small, and its border, one module wide, measures that
+    shrink: the size error it predicts is the true one to 0.1 %; without the tone curve both
+    are nil."""
+    from dataclasses import replace
+
+    from edge_response import photo_shrink
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(1002, "flat"), tone_curve=tone)
+    image, truth = render(scene)
+    (det,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
+    t = truth.markers[0].corners_px
+    true_pct = 100.0 * (det.side_px / np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean() - 1)
+    d_px, predicted_pct = photo_shrink(image, scene.markers[0].dictionary)
+    if tone is None:
+        assert abs(d_px) < 0.02 and abs(true_pct) < 0.02
+    else:
+        assert true_pct < -0.5
+        assert predicted_pct == pytest.approx(true_pct, abs=0.1)
