@@ -180,14 +180,13 @@ def _count_flags(truth, m) -> None:  # type: ignore[no-untyped-def]
             c[1] += 1
     if truth.sheet_corners_mm is None:
         return
-    sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
     found = {id(t): r for t, r in pairs}
     for t in objs:
-        beyond = any(
-            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
-            for x, y in np.asarray(t.visible.outline_mm, float)
+        key = (
+            "objects lying across the sheet's edge"
+            if truth.across_sheet_edge(t)
+            else "objects wholly on the sheet"
         )
-        key = "objects lying across the sheet's edge" if beyond else "objects wholly on the sheet"
         c = SHEET_FLAGS.setdefault(key, [0, 0, 0])
         c[2] += 1
         r = found.get(id(t))

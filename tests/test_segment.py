@@ -354,15 +354,7 @@ def test_paper_model_matches_least_squares() -> None:
 
 def _across_the_sheets_edge(truth) -> set[int]:  # type: ignore[no-untyped-def]
     """Ids of the truth objects part of whose visible outline lies beyond the sheet."""
-    sheet = np.asarray(truth.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
-    return {
-        t.id
-        for t in truth.objects
-        if any(
-            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
-            for x, y in t.visible.outline_mm
-        )
-    }
+    return {t.id for t in truth.objects if truth.across_sheet_edge(t)}
 
 
 def test_an_object_over_the_sheets_edge_is_measured_whole() -> None:

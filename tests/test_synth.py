@@ -398,3 +398,14 @@ def test_a_camera_tone_curve_moves_a_dark_edge_but_no_flat_level() -> None:
 def test_an_unknown_tone_curve_is_refused() -> None:
     with pytest.raises(ConfigError, match="tone_curve"):
         replace(random_scene(1, "flat"), tone_curve="gamma")
+
+
+def test_the_truth_knows_which_objects_lie_across_the_sheets_edge() -> None:
+    """across_edge 1000: its rect is laid across the paper's edge onto the table; the other
+    objects, and every object where the paper fills the frame, lie wholly on the sheet."""
+    truth = scene_truth(random_scene(1000, "across_edge"))
+    assert [t.id for t in truth.objects if truth.across_sheet_edge(t)] == [0]
+    filled = replace(random_scene(1000, "across_edge"), sheet=SheetSpec(fills_frame=True))
+    full = scene_truth(filled)
+    assert full.sheet_corners_mm is None
+    assert not any(full.across_sheet_edge(t) for t in full.objects)

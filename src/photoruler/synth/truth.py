@@ -141,6 +141,17 @@ class Truth(_ToDict):
         """The reference marker (the first one)."""
         return self.markers[0]
 
+    def across_sheet_edge(self, obj: ObjectTruth) -> bool:
+        """Whether part of ``obj``'s visible outline lies beyond the sheet, on the table
+        (never where the paper fills the frame)."""
+        if self.sheet_corners_mm is None:
+            return False
+        sheet = np.asarray(self.sheet_corners_mm, np.float32).reshape(-1, 1, 2)
+        return any(
+            cv2.pointPolygonTest(sheet, (float(x), float(y)), False) < 0
+            for x, y in np.asarray(obj.visible.outline_mm, float)
+        )
+
 
 def save_scene(path_stem: str | Path, image: ImageArray, truth: Truth) -> tuple[Path, Path]:
     """Write ``<stem>.png`` (``.jpg`` when the scene was JPEG-encoded) and ``<stem>.json``.
