@@ -8,9 +8,9 @@ Besides the generator's own categories there are two made from ``small_marker`` 
 ``tiny`` (the image shrunk 3x with area averaging, then JPEG quality 80: markers 20-30 px,
 like the 640x480 webcam photos) and ``tiny_blur`` (shrunk 2.5x, extra blur sigma 0.8 px,
 JPEG 70), and ``flat+srgb`` and ``small_marker+srgb``, rendered with ``tone_curve="srgb"``
-(light blurred, then encoded, as a camera does). Columns: mean / max corner error in px, the mean side bias in % of the side
-(negative = the marker comes out too small), and the mean time per image of detection plus
-refinement in ms.
+(light blurred, then encoded, as a camera does). Columns: mean / max corner error in px, the
+mean side bias in % of the side (negative = the marker comes out too small), and the mean
+time per image of detection plus refinement in ms.
 """
 
 from __future__ import annotations

@@ -33,6 +33,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from photoruler.types import MarkerDetection
+
 
 def _crossing(profile: np.ndarray, v: np.ndarray) -> float:
     """Where a mean profile sampled at ``v`` (module units, -0.6..0.6) crosses halfway
@@ -99,15 +101,18 @@ def dark_shrink_px(gray: np.ndarray, corners_px: np.ndarray, cells: np.ndarray) 
     return (module_px - border_px) / (2.0 - 2.0 / n)
 
 
-def photo_shrink(image: np.ndarray, dictionary: str, inverted: bool = False) -> tuple[float, float]:
-    """Median ``d`` (px) over a photo's markers, and ``-2 d / side`` in %."""
+def photo_shrink(
+    image: np.ndarray, dictionary: str, inverted: bool = False
+) -> tuple[float, float, list[MarkerDetection]]:
+    """Median ``d`` (px) over a photo's markers, ``-2 d / side`` in %, and the markers."""
     from photoruler.markers import _marker_cells, detect_markers, to_gray
 
     gray = to_gray(image).astype(np.float32)
     if inverted:
         gray = 255.0 - gray
     ds, rel = [], []
-    for det in detect_markers(image, dictionary=dictionary, inverted=inverted):
+    dets = detect_markers(image, dictionary=dictionary, inverted=inverted)
+    for det in dets:
         cells = _marker_cells(dictionary, det.id)
         if cells is None:
             continue
@@ -116,8 +121,8 @@ def photo_shrink(image: np.ndarray, dictionary: str, inverted: bool = False) -> 
             ds.append(d)
             rel.append(-200.0 * d / det.side_px)
     if not ds:
-        return float("nan"), float("nan")
-    return float(np.median(ds)), float(np.median(rel))
+        return float("nan"), float("nan"), dets
+    return float(np.median(ds)), float(np.median(rel)), dets
 
 
 def main() -> None:
@@ -125,7 +130,6 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=8)
     args = ap.parse_args()
-    from photoruler.markers import detect_markers
     from photoruler.synth import random_scene, render
 
     print("| photos | d px (median) | size error from d % | true marker size error % |")
@@ -136,9 +140,8 @@ def main() -> None:
             for seed in range(1000, 1000 + args.seeds):
                 scene = replace(random_scene(seed, cat), tone_curve=tone)
                 image, truth = render(scene)
-                d, rel = photo_shrink(image, scene.markers[0].dictionary)
-                det = max(detect_markers(image, dictionary=scene.markers[0].dictionary),
-                          key=lambda m: m.side_px)  # fmt: skip
+                d, rel, dets = photo_shrink(image, scene.markers[0].dictionary)
+                det = max(dets, key=lambda m: m.side_px)
                 t = truth.markers[0].corners_px
                 side_t = np.mean(np.linalg.norm(np.roll(t, -1, 0) - t, axis=1))
                 d_all.append(d)
@@ -158,7 +161,7 @@ def main() -> None:
         return
     for p in PHOTOS:
         dictionary = str(root / p.dictionary) if p.dictionary.endswith(".yml") else p.dictionary
-        d, rel = photo_shrink(load_image(root / p.path).pixels, dictionary, p.inverted)
+        d, rel, _ = photo_shrink(load_image(root / p.path).pixels, dictionary, p.inverted)
         print(f"| real {p.name} | {d:+.3f} | {rel:+.2f} | |")
 
 

@@ -117,11 +117,11 @@ class RealResult:
         return np.concatenate([self.side_errors, self.distance_errors])
 
 
-def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
-    """Measure one photo with one corner method, the largest marker as the reference."""
+def _detected(photo: RealPhoto, root: Path, method: str = "edges"):  # type: ignore[no-untyped-def]
+    """(the loaded photo, its dictionary as photoruler takes it, the layout's markers found
+    with one corner method, each id once)."""
     from photoruler.io import load_image
     from photoruler.markers import detect_markers
-    from photoruler.plane import fit_plane
 
     img = load_image(root / photo.path)
     dictionary = photo.dictionary
@@ -133,7 +133,14 @@ def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
     dets = [d for d in dets if d.id in photo.centres]
     # a repeated id (a false detection) cannot be told apart: drop all copies
     ids = [d.id for d in dets]
-    dets = [d for d in dets if ids.count(d.id) == 1]
+    return img, dictionary, [d for d in dets if ids.count(d.id) == 1]
+
+
+def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
+    """Measure one photo with one corner method, the largest marker as the reference."""
+    from photoruler.plane import fit_plane
+
+    img, _, dets = _detected(photo, root, method)
     if len(dets) < 2:
         return RealResult(
             photo.name, method, len(dets), len(photo.centres), 0.0, np.zeros(0), np.zeros(0)
@@ -189,19 +196,10 @@ def interval_check(photo: RealPhoto, root: Path) -> IntervalCheck:
     parts an object's size has from its plane.
     """
     import photoruler
-    from photoruler.io import load_image
-    from photoruler.markers import detect_markers
     from photoruler.types import apply_homography
     from photoruler.uncertainty import plane_sigma_points
 
-    img = load_image(root / photo.path)
-    dictionary = photo.dictionary
-    if dictionary.endswith(".yml"):
-        dictionary = str(root / dictionary)
-    dets = detect_markers(img.pixels, dictionary=dictionary, inverted=photo.inverted)
-    dets = [d for d in dets if d.id in photo.centres]
-    ids = [d.id for d in dets]
-    dets = [d for d in dets if ids.count(d.id) == 1]
+    img, dictionary, dets = _detected(photo, root)
     if len(dets) < 2:
         return IntervalCheck(photo.name, np.zeros(0))
     ref = max(dets, key=lambda d: d.side_px)

@@ -399,7 +399,7 @@ def test_a_markers_cells_show_how_far_its_dark_squares_shrink(tone: str | None) 
     (det,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
     t = truth.markers[0].corners_px
     true_pct = 100.0 * (det.side_px / np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean() - 1)
-    d_px, predicted_pct = photo_shrink(image, scene.markers[0].dictionary)
+    d_px, predicted_pct, _ = photo_shrink(image, scene.markers[0].dictionary)
     if tone is None:
         assert abs(d_px) < 0.02 and abs(true_pct) < 0.02
     else:
