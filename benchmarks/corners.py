@@ -8,7 +8,10 @@ Besides the generator's own categories there are two made from ``small_marker`` 
 ``tiny`` (the image shrunk 3x with area averaging, then JPEG quality 80: markers 20-30 px,
 like the 640x480 webcam photos) and ``tiny_blur`` (shrunk 2.5x, extra blur sigma 0.8 px,
 JPEG 70), and ``flat+srgb`` and ``small_marker+srgb``, rendered with ``tone_curve="srgb"``
-(light blurred, then encoded, as a camera does). Columns: mean / max corner error in px, the
+(light blurred, then encoded, as a camera does). photoruler's own methods (``edges``,
+``model``) come with the photo's edge shrink undone, as the pipeline takes them
+(``photoruler.markers.undo_edge_shrink``, measured on the marker's border; OpenCV's corners
+are left as they are). Columns: mean / max corner error in px, the
 mean side bias in % of the side (negative = the marker comes out too small), and the mean
 time per image of detection plus refinement in ms.
 """
@@ -105,13 +108,14 @@ class CornerStats:
 
 def corner_stats(method: str, category: str, seeds: range) -> CornerStats:
     """Detect the marker of every seed's image with ``method`` and compare with the truth."""
-    from photoruler.markers import detect_markers
+    from photoruler.markers import detect_markers, undo_edge_shrink
 
     errs, bias, missed, times = [], [], 0, []
     for seed in seeds:
         case = synthetic_case(seed, category)
         t0 = time.perf_counter()
         dets = detect_markers(case.image, dictionary=case.dictionary, refinement=method)
+        dets, _ = undo_edge_shrink(case.image, dets)
         times.append(time.perf_counter() - t0)
         found = [d for d in dets if d.id == case.marker_id]
         if not found:

@@ -121,7 +121,7 @@ def _detected(photo: RealPhoto, root: Path, method: str = "edges"):  # type: ign
     """(the loaded photo, its dictionary as photoruler takes it, the layout's markers found
     with one corner method, each id once)."""
     from photoruler.io import load_image
-    from photoruler.markers import detect_markers
+    from photoruler.markers import detect_markers, undo_edge_shrink
 
     img = load_image(root / photo.path)
     dictionary = photo.dictionary
@@ -130,6 +130,9 @@ def _detected(photo: RealPhoto, root: Path, method: str = "edges"):  # type: ign
     dets = detect_markers(
         img.pixels, dictionary=dictionary, inverted=photo.inverted, refinement=method
     )
+    # photoruler's own corners as the pipeline takes them: with the edge shrink undone (the
+    # markers measure it over all of them; OpenCV's corners are left as they are)
+    dets, _ = undo_edge_shrink(img.pixels, dets, dictionary=dictionary)
     dets = [d for d in dets if d.id in photo.centres]
     # a repeated id (a false detection) cannot be told apart: drop all copies
     ids = [d.id for d in dets]

@@ -331,3 +331,34 @@ def test_the_table_shows_every_flag_whole_and_the_lens_warning(tmp_path):
     assert r.stdout.count("lens_uncorrected") == 4 and "…" not in r.stdout
     assert "ambiguous_rectangle," in r.stdout
     assert "warning: the lens may distort" in r.stdout + r.stderr
+
+
+def test_the_tone_correction_shows_in_the_json_and_can_be_turned_off(tmp_path):
+    """A photo rendered as a camera does (its dark squares shrink 0.66 px at each edge): the
+    JSON says what was measured and that the marker's sides moved out by it;
+    ``--no-tone-correction`` takes every edge as it is."""
+    from dataclasses import replace
+
+    from photoruler.synth import random_scene, render
+
+    jsonschema = pytest.importorskip("jsonschema")
+    scene = replace(random_scene(1002, "flat"), tone_curve="srgb")
+    image, truth = render(scene)
+    p = tmp_path / "toned.png"
+    cv2.imwrite(str(p), image)
+    size = str(scene.markers[0].size_mm)
+    r = run(["measure", str(p), "--marker-size", size, "--json"])
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    jsonschema.validate(doc, json.loads(SCHEMA.read_text()))
+    shrink = doc["plane"]["edge_shrink"]
+    assert shrink["applied"] and shrink["shrink_px"] > 0.3 and shrink["markers"] == 1
+    assert doc["markers"][0]["edge_shift_px"] == pytest.approx(shrink["shrink_px"], abs=1e-3)
+    r = run(["measure", str(p), "--marker-size", size, "--json", "--no-tone-correction"])
+    plain = json.loads(r.stdout)
+    assert "edge_shrink" not in plain["plane"] and plain["markers"][0]["edge_shift_px"] == 0
+    (t,) = [o for o in truth.objects if not o.touches_border]
+    (got,), (raw,) = doc["objects"], plain["objects"]
+    assert abs(got["width_mm"] - t.visible.width_mm) < 0.5 * abs(
+        raw["width_mm"] - t.visible.width_mm
+    )

@@ -19,6 +19,7 @@ from photoruler.markers import (
     fit_line,
     refine_corners_by_edges,
     refine_corners_by_model,
+    undo_edge_shrink,
 )
 from photoruler.types import MarkerDetection
 from realdata import PHOTOS, evaluate, interval_check
@@ -387,8 +388,8 @@ def test_real_photo_whose_marker_keeps_the_locking_has_honest_error_bars(real_ro
 def test_a_markers_cells_show_how_far_its_dark_squares_shrink(tone: str | None) -> None:
     """flat 1002 (blur 1.1 px): rendered as a camera does (light blurred, then encoded), the
     marker's black square reads 0.8 % small, and its border, one module wide, measures that
-    shrink: the size error it predicts is the true one to 0.1 %; without the tone curve both
-    are nil."""
+    shrink: the size error it predicts is the true one to 0.1 %, and the corrected marker is
+    within 0.05 % of its true size; without the tone curve both are nil and nothing moves."""
     from dataclasses import replace
 
     from edge_response import photo_shrink
@@ -396,12 +397,98 @@ def test_a_markers_cells_show_how_far_its_dark_squares_shrink(tone: str | None) 
 
     scene = replace(random_scene(1002, "flat"), tone_curve=tone)
     image, truth = render(scene)
-    (det,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
     t = truth.markers[0].corners_px
-    true_pct = 100.0 * (det.side_px / np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean() - 1)
-    d_px, predicted_pct, _ = photo_shrink(image, scene.markers[0].dictionary)
+    side_t = np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean()
+    d_px, predicted_pct, (det,), (fixed,) = photo_shrink(image, scene.markers[0].dictionary)
+    true_pct = 100.0 * (det.side_px / side_t - 1)
     if tone is None:
         assert abs(d_px) < 0.02 and abs(true_pct) < 0.02
+        assert fixed is det and fixed.edge_shift_px == 0.0
     else:
         assert true_pct < -0.5
         assert predicted_pct == pytest.approx(true_pct, abs=0.1)
+        assert fixed.edge_shift_px == pytest.approx(d_px)
+        assert 100.0 * abs(fixed.side_px / side_t - 1) < 0.05
+        # every corner moves out, along its diagonal
+        centre = det.corners_px.mean(axis=0)
+        grown = np.linalg.norm(fixed.corners_px - centre, axis=1)
+        assert np.all(grown > np.linalg.norm(det.corners_px - centre, axis=1))
+
+
+def test_a_white_on_black_marker_measures_the_shrink_with_its_sign() -> None:
+    """The same toned photo with its levels inverted: the marker is white on black, and its
+    white border is what shrinks (dark areas grow: the shrink is negative), by as much as the
+    black one did; its sides still move out, and it reads its true size."""
+    from dataclasses import replace
+
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(1002, "flat"), tone_curve="srgb")
+    image, truth = render(scene)
+    dictionary = scene.markers[0].dictionary
+    t = truth.markers[0].corners_px
+    side_t = np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean()
+    (black,) = detect_markers(image, dictionary=dictionary)
+    _, normal = undo_edge_shrink(image, [black])
+    inverse = 255 - image
+    (white,) = detect_markers(inverse, dictionary=dictionary, inverted=True)
+    (fixed,), shrink = undo_edge_shrink(inverse, [white])
+    assert normal is not None and shrink is not None and shrink.applied
+    assert shrink.shrink_px == pytest.approx(-normal.shrink_px, abs=0.02)
+    assert fixed.edge_shift_px == pytest.approx(-shrink.shrink_px)
+    assert 100.0 * abs(fixed.side_px / side_t - 1) < 0.05
+
+
+def test_opencvs_corners_are_not_moved_by_the_shrink() -> None:
+    """The correction is for photoruler's own corners; OpenCV's keep their bias (they are
+    compared, as they are, in benchmarks/corners.py and real_photos.py)."""
+    from dataclasses import replace
+
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(1002, "flat"), tone_curve="srgb")
+    image, _ = render(scene)
+    dets = detect_markers(image, dictionary=scene.markers[0].dictionary, refinement="subpix")
+    out, shrink = undo_edge_shrink(image, dets)
+    assert shrink is None and out == dets
+
+
+def test_the_model_fits_corners_are_corrected_from_where_they_lie() -> None:
+    """The model fit's corners do not lie on the outer edges' 50 % crossings, as the edge
+    fit's do: the border measures the shrink all the same (its outer crossings' offset from
+    the corners taken in), and the corrected marker reads its true size to 0.1 % (taking the
+    corners as crossings would overshoot, +0.5 % here)."""
+    from dataclasses import replace
+
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(1002, "flat"), tone_curve="srgb")
+    image, truth = render(scene)
+    t = truth.markers[0].corners_px
+    side_t = np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean()
+    dictionary = scene.markers[0].dictionary
+    (edges,) = detect_markers(image, dictionary=dictionary)
+    (model,) = detect_markers(image, dictionary=dictionary, refinement="model")
+    (_,), by_edges = undo_edge_shrink(image, [edges])
+    (fixed,), by_model = undo_edge_shrink(image, [model])
+    assert by_edges is not None and by_model is not None and by_model.applied
+    assert by_model.shrink_px == pytest.approx(by_edges.shrink_px, abs=0.05)
+    assert 100.0 * abs(fixed.side_px / side_t - 1) < 0.1
+
+
+def test_a_marker_beyond_the_measured_ones_is_moved_by_its_own_polarity() -> None:
+    """Only the 8 largest markers measure the shrink; the others are moved by it, outwards
+    where their border is black and inwards where it is white (their border against the
+    quiet zone, sampled at mid-border)."""
+    from dataclasses import replace
+
+    from photoruler.markers import _polarity
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(1002, "flat"), tone_curve="srgb")
+    image, _ = render(scene)
+    (det,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
+    n = 7  # DICT_5X5_50 with its border
+    assert _polarity(image, det.corners_px, n) == 1.0
+    assert _polarity(255 - image, det.corners_px, n) == -1.0
+    assert _polarity(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), det.corners_px, n) == 1.0

@@ -195,3 +195,41 @@ def test_far_object_warning_gives_its_error_bar():
         assert o.sigma_mm is not None
         want = 1.96 * max(o.sigma_mm.length_mm, o.sigma_mm.width_mm)
         assert float(got.group(1)) == pytest.approx(want, abs=0.051)
+
+
+@pytest.mark.parametrize(
+    "category, seed", [("flat", 1002), ("tilt_mid", 1000), ("small_marker", 1000)]
+)
+def test_a_camera_tone_curve_is_measured_on_the_marker_and_undone(category, seed):
+    """Rendered as a camera does (light blurred, then encoded: ``tone_curve="srgb"``), dark
+    squares shrink: uncorrected, these photos read 0.6-2.1 % off on average. The shrink is
+    measured on the marker's border and undone in its corners and the outlines: every
+    object within 0.5 %, 0.3 % on average."""
+    from dataclasses import replace
+
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(seed, category), tone_curve="srgb")
+    image, truth = render(scene)
+    m = _measure(image, truth)
+    shrink = m.plane.edge_shrink
+    assert shrink is not None and shrink.applied and shrink.shrink_px > 0.1
+    assert all(k.edge_shift_px == pytest.approx(shrink.shrink_px) for k in m.plane.markers)
+    errors = _check(truth, m, rel=0.005, abs_mm=0.05)
+    assert np.mean(errors) < 0.003
+    plain = _measure(image, truth, tone_correction=False)
+    assert plain.plane.edge_shrink is None
+    assert np.mean(_check(truth, plain, rel=0.05, abs_mm=1.0)) > 0.005
+
+
+def test_an_untoned_photo_is_left_as_it_was():
+    """The synthesizer's default photos blur encoded levels: no shrink, so the tone
+    correction changes nothing (the shrink is measured and found insignificant)."""
+    image, truth, _ = rendered(1001, "flat", SIZE)
+    m = _measure(image, truth)
+    plain = _measure(image, truth, tone_correction=False)
+    assert m.plane.edge_shrink is not None and not m.plane.edge_shrink.applied
+    assert abs(m.plane.edge_shrink.shrink_px) < 0.03
+    for a, b in zip(m.objects, plain.objects, strict=True):
+        assert np.array_equal(a.contour_px, b.contour_px)
+    np.testing.assert_array_equal(m.plane.image_to_plane, plain.plane.image_to_plane)

@@ -938,3 +938,38 @@ def test_circular_runs_are_every_run_of_true_wrapping_round():
             mask
             & np.isin(np.arange(n), [i for s, k in runs if k <= 3 for i in (s + np.arange(k)) % n]),
         )
+
+
+def _simulated_shift_per_sigma(lo: float, hi: float, gamma: float) -> float:
+    """A step between encoded levels lo < hi, its light blurred by a unit Gaussian and then
+    encoded with ``gamma``: how far its encoded halfway level lies on the dark side."""
+    from scipy.special import ndtr
+
+    x = np.linspace(-4.0, 4.0, 80001)
+    light = lo**gamma + (hi**gamma - lo**gamma) * ndtr(x)
+    encoded = light ** (1.0 / gamma)
+    return float(-np.interp((lo + hi) / 2.0, encoded, x))
+
+
+def test_the_tone_shift_of_an_edge_is_a_blurred_encoded_steps():
+    """refine_outline's tone correction moves each edge by the marker's shift scaled by
+    z(levels) / z(marker's levels): z is exactly what a blurred step encoded with gamma 2.2
+    gives, and the ratio holds within 8 % for gamma 1.5 and 3 (the camera's own curve is
+    not known, only the marker's shift)."""
+    from photoruler.segment import _tone_shift_per_sigma
+
+    marker = (0.1, 0.9)
+    for lo, hi in [(0.1, 0.9), (0.3, 0.9), (0.6, 0.95), (0.05, 0.5)]:
+        z = float(_tone_shift_per_sigma(np.array([lo]), np.array([hi]))[0])
+        assert z == pytest.approx(_simulated_shift_per_sigma(lo, hi, 2.2), abs=1e-3)
+        assert z > 0
+        ratio = z / float(_tone_shift_per_sigma(np.array([marker[0]]), np.array([marker[1]]))[0])
+        for gamma in (1.5, 3.0):
+            true = _simulated_shift_per_sigma(lo, hi, gamma) / _simulated_shift_per_sigma(
+                *marker, gamma
+            )
+            assert ratio == pytest.approx(true, rel=0.08)
+    # the same edge seen the other way round (a light object on darker paper)
+    assert _tone_shift_per_sigma(np.array([0.9]), np.array([0.3]))[0] == pytest.approx(
+        _tone_shift_per_sigma(np.array([0.3]), np.array([0.9]))[0]
+    )

@@ -135,6 +135,10 @@ class MeasureOptions:
     # fit the lens's radial distortion to the sheet's straight edges (or the markers' sides)
     # where no camera profile is given (see photoruler.lens); False: assume an undistorted lens
     fit_lens: bool = True
+    # measure on the markers how far the photo's dark areas shrink at their edges (a camera's
+    # tone curve) and undo it in the markers' corners and the outlines (see
+    # photoruler.markers.undo_edge_shrink); False: take every edge's 50 % level as it is
+    tone_correction: bool = True
     extra: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -31,12 +31,20 @@ the camera do not follow the model exactly), so ``"edges"`` uses it for tiny mar
 
 OpenCV's own methods ("apriltag", "subpix", "contour", "none") stay selectable for
 comparison (see benchmarks/corners.py and benchmarks/real_photos.py).
+
+A camera blurs light and then encodes it (a tone curve), which puts an edge's 50 % level on
+its dark side: dark squares read small, by 0.1-0.3 px at each edge on real photos (0.3-2 %
+of a marker's side). ``undo_edge_shrink`` measures that shrink on the markers themselves:
+a marker's black border is one module wide, so the border's inner edges (where a white
+cell adjoins it) lie one module inside the outer ones, and the border measures
+``2 (1 - 1/n) d`` less than a module (n modules across) where dark areas shrink by ``d``.
+Where the photo's ``d`` is significant the markers' sides are moved out by it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -47,7 +55,7 @@ import numpy as np
 from .geometry import signed_area
 from .imaging import Pyramid, as_pyramid
 from .layouts import canonical_dictionary_name, dictionary_by_name
-from .types import FloatArray, MarkerDetection, apply_homography
+from .types import CameraModel, EdgeShrink, FloatArray, MarkerDetection, apply_homography
 
 _REFINE = {
     "apriltag": cv2.aruco.CORNER_REFINE_APRILTAG,
@@ -75,6 +83,16 @@ _LOCK_MIN_PX = 0.1  # a photo whose locking error stays under this is left uncor
 _LOCK_ROUNDS = 3  # rounds of the pooled fit (the error, then the lines)
 _LOCK_STEPS = 20  # at most this many Newton steps per line
 _LOCK_TOL_PX = 1e-3  # a line whose step is smaller than this has converged
+# the edge shrink (see undo_edge_shrink)
+_SHRINK_MARKERS = 8  # the largest this many markers measure it
+_SHRINK_MIN_MODULE_PX = 2.0  # a smaller module's edges blur into each other
+# the measurement's own systematic error, the least standard error it is given: the
+# synthesizer's photos without a tone curve show none, but measure up to 0.04 px flat-on and
+# 0.055 px through a fitted lens (``lens``, seeds 2000-2024)
+_SHRINK_SIGMA_FLOOR_PX = 0.03
+_SHRINK_SIGNIFICANCE = 2.0  # a shrink within this many standard errors of none is left alone
+_SHRINK_REACH = 0.6  # the profiles reach this many modules either side of an edge
+_SHRINK_LEVEL = 0.2  # the levels are medians over this many modules at the profile's ends
 DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this large
 # markers are first looked for one halving further down, and taken from there when every one
 # found is at least this wide there (px): 14 px, the least the detector reads, is 3.5x less
@@ -1073,3 +1091,256 @@ def refine_corners_by_model(
     if fit.status <= 0 or not np.all(np.isfinite(fit.x)):
         return None
     return np.asarray(fit.x[:8].reshape(4, 2))
+
+
+def _crossings(profiles: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each profile (a row, sampled at ``v`` in modules) crosses halfway between its
+    levels at either end (medians over ``_SHRINK_LEVEL`` module), nearest ``v = 0``, and the
+    two levels per row; NaN position where a row has no crossing."""
+    first = np.median(profiles[:, v <= v[0] + _SHRINK_LEVEL + 1e-9], axis=1)
+    last = np.median(profiles[:, v >= v[-1] - _SHRINK_LEVEL - 1e-9], axis=1)
+    span = np.where(first == last, np.nan, last - first)
+    d = (profiles - first[:, None]) / span[:, None] - 0.5
+    a, b = d[:, :-1], d[:, 1:]
+    change = ((a < 0) & (b >= 0)) | ((a > 0) & (b <= 0))
+    k = np.argmin(np.where(change, np.abs(v[:-1])[None, :], np.inf), axis=1)
+    rows = np.arange(len(profiles))
+    da, db = a[rows, k], b[rows, k]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = v[k] + (v[k + 1] - v[k]) * (-da / (db - da))
+    return np.where(change.any(axis=1), pos, np.nan), first, last
+
+
+class _Border(NamedTuple):
+    """One marker's border measured against its module (see ``border_shrink_px``)."""
+
+    shrink_px: float  # how far the border shrinks at each edge (px; negative: grows)
+    sigma_px: float  # its standard error (inf from fewer than 3 cells)
+    border_level: float  # encoded level (0-255) of the border
+    outside_level: float  # and of the quiet zone beyond it
+    outer_px: float  # how far inside its corners' sides the outer edges' crossings lie
+
+
+def border_shrink_px(
+    image: np.ndarray,
+    corners_px: FloatArray,
+    cells: np.ndarray,
+    *,
+    camera: CameraModel | None = None,
+    on_crossings: bool = True,
+) -> _Border | None:
+    """How far a marker's border shrinks at each edge (see the module doc); None where no
+    white cell adjoins it or its module is under ``_SHRINK_MIN_MODULE_PX``.
+
+    ``image``: the photo, BGR or gray; ``corners_px``: the marker's corners in its pixels; ``cells``: its
+    (n, n) cells with the border, 1 = white, as printed (row 0 along the side TL -> TR);
+    ``camera``: where it has lens distortion, the module frame is mapped through it (a
+    homography of distorted corners misplaces the border by a few % of a module, as much
+    as the shrink, on a marker near a barrel lens's rim); ``on_crossings``: the corners lie on
+    the outer edges' 50 % crossings, as the edge fit puts them (False: the model fit's, whose
+    offset from the crossings is measured too). Each edge is the 50 % crossing of a profile across it, averaged over
+    the middle half of the cell, in the marker's module frame (through the homography of
+    its corners); the border's inner edge is measured next to each white cell, the outer edge
+    beside it. The crossing does not depend on which side is dark, so a white-on-black
+    marker measures the same way (its white border then grows by what dark areas shrink).
+    """
+    n = cells.shape[0]
+    lens = camera if camera is not None and camera.distortion else None
+    c = np.asarray(corners_px, np.float64)
+    if lens is not None:
+        c = np.asarray(lens.undistort(c), np.float64)
+    side_px = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1)))
+    module_px = side_px / n
+    if module_px < _SHRINK_MIN_MODULE_PX:
+        return None
+    v = np.arange(-_SHRINK_REACH, _SHRINK_REACH + 1e-9, 0.02)
+    u = np.linspace(0.25, 0.75, 11)
+    # the white cells next to the border, as (side, cell): side q's cells are those of the
+    # top side with the marker turned q quarters
+    cells_at = [
+        (q, j) for q in range(4) for j in range(1, n - 1) if np.rot90(cells, -q)[1, j] >= 0.5
+    ]
+    if not cells_at:
+        return None
+    q = np.array([c[0] for c in cells_at])[:, None, None, None]
+    jj = np.array([c[1] for c in cells_at], float)[:, None, None, None]
+    # (cell, depth: the outer edge then the inner one, v, u) in the top side's frame
+    uu = np.broadcast_to(jj + u[None, None, None, :], (len(cells_at), 2, len(v), len(u)))
+    vv = np.broadcast_to(
+        np.array([0.0, 1.0])[None, :, None, None] + v[None, None, :, None], uu.shape
+    )
+    # undone turns: (u, v) -> (n - v, u), q times
+    x = np.select([q == 0, q == 1, q == 2], [uu, n - vv, n - uu], vv)
+    y = np.select([q == 0, q == 1, q == 2], [vv, uu, n - vv], n - uu)
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], np.float32)
+    h = cv2.getPerspectiveTransform(square, c.astype(np.float32))
+    allpts = np.stack([x, y], axis=-1).astype(np.float32)
+    img = np.asarray(cv2.perspectiveTransform(allpts.reshape(-1, 1, 2), h), np.float64)
+    img = img.reshape(-1, 2)
+    if lens is not None:
+        img = np.asarray(lens.distort(img), np.float64)
+    # only the samples' bounding box is converted to gray (floats: remap interpolates an
+    # 8-bit image to whole levels, at 1/32 px)
+    hgt, wid = image.shape[:2]
+    x0, y0 = np.clip(np.floor(img.min(axis=0)).astype(int) - 2, 0, [wid - 1, hgt - 1])
+    x1, y1 = np.clip(np.ceil(img.max(axis=0)).astype(int) + 3, 1, [wid, hgt])
+    crop = to_gray(image[y0:y1, x0:x1]).astype(np.float32)
+    flat = (img - [x0, y0]).astype(np.float32).reshape(-1, len(u), 2)
+    samples = cv2.remap(
+        crop,
+        np.ascontiguousarray(flat[..., 0]),
+        np.ascontiguousarray(flat[..., 1]),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(np.float64)
+    profiles = samples.reshape(len(cells_at), 2, len(v), len(u)).mean(axis=3)
+    outer, out_level, border_level = _crossings(profiles[:, 0], v)
+    inner, _, _ = _crossings(profiles[:, 1], v)
+    widths = (1.0 + inner - outer) * module_px
+    outers = outer * module_px
+    borders, outsides = border_level, out_level
+    w = np.asarray(widths)
+    fin = np.isfinite(w)
+    w = w[fin]
+    if len(w) == 0:
+        return None
+    scale = 2.0 - 2.0 / n
+    # the median's standard error, from a robust spread (a cell whose neighbours blur into
+    # its profile reads off by a px or two, and stays out of the median)
+    mad = 1.4826 * float(np.median(np.abs(w - np.median(w))))
+    sigma = 1.2533 * mad / np.sqrt(len(w)) / scale if len(w) >= 3 else np.inf
+    # corners on the outer edges' 50 % crossings (the edge fit's) make the module 2 d / n
+    # small; corners elsewhere (the model fit's, ``o`` px inside the crossings' line) 2 (d - o)
+    # / n: d = (module - border - 2 o / n) / (2 - 2 / n), and the sides belong d - o further out
+    o = 0.0 if on_crossings else float(np.median(np.asarray(outers)[fin]))
+    return _Border(
+        (module_px - float(np.median(w)) - 2.0 * o / n) / scale,
+        sigma,
+        float(np.median(borders)),
+        float(np.median(outsides)),
+        o,
+    )
+
+
+def _moved_out(
+    corners_px: FloatArray, n: int, shift_px: float, camera: CameraModel | None = None
+) -> FloatArray:
+    """The corners with every side moved ``shift_px`` outward (in the marker's module
+    frame, through the homography of its corners, and the lens where it distorts: a side's
+    shift is the same along it)."""
+    lens = camera if camera is not None and camera.distortion else None
+    c = np.asarray(corners_px, np.float64)
+    if lens is not None:
+        c = np.asarray(lens.undistort(c), np.float64)
+    side_px = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1)))
+    e = shift_px / (side_px / n)
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], np.float32)
+    grown = np.array([[-e, -e], [n + e, -e], [n + e, n + e], [-e, n + e]], np.float32)
+    h = cv2.getPerspectiveTransform(square, c.astype(np.float32))
+    out = cv2.perspectiveTransform(grown.reshape(-1, 1, 2), h).reshape(4, 2).astype(np.float64)
+    return np.asarray(lens.distort(out), np.float64) if lens is not None else out
+
+
+def undo_edge_shrink(
+    image: np.ndarray | Pyramid,
+    detections: Sequence[MarkerDetection],
+    *,
+    dictionary: str | None = None,
+    camera: CameraModel | None = None,
+) -> tuple[list[MarkerDetection], EdgeShrink | None]:
+    """Measure how far the photo's dark areas shrink at every edge, on its markers, and
+    where that is significant move each marker's sides out by it.
+
+    The shrink is the median over the largest ``_SHRINK_MARKERS`` markers whose cells are
+    known (see ``border_shrink_px``); a white-on-black marker's border grows by it, so its
+    sides move in. It stands when it is at least ``_SHRINK_SIGNIFICANCE`` standard errors
+    (each at least ``_SHRINK_SIGMA_FLOOR_PX``); else the detections come back unchanged,
+    with the measurement (``applied`` False). Only markers refined by photoruler's own
+    methods ("edges", "model") are measured and moved: OpenCV's corners keep their own
+    bias, for comparison. ``dictionary``: the one they were detected with, as given to
+    ``detect_markers`` (a YAML file's path; default: each detection's own name); ``camera``:
+    the lens, where known (see ``border_shrink_px``). Returns the
+    detections and the shrink (None: nothing measured).
+    """
+    full = as_pyramid(image).base
+    ours = [d for d in detections if d.refinement in ("edges", "model")]
+    ours.sort(key=lambda d: -d.side_px)
+    found: dict[int, tuple[_Border, int]] = {}  # index in detections -> border, n
+    for det in ours:
+        cells = _marker_cells(dictionary or det.dictionary, det.id)
+        if cells is None:
+            continue
+        b = border_shrink_px(
+            full, det.corners_px, cells, camera=camera, on_crossings=det.refinement == "edges"
+        )
+        if b is not None:
+            found[id(det)] = (b, cells.shape[0])
+        if len(found) >= _SHRINK_MARKERS:
+            break
+    if not found:
+        return list(detections), None
+    # a dark border shrinks; a white one (its quiet zone darker) grows by as much
+    sign = {k: (1.0 if b.border_level < b.outside_level else -1.0) for k, (b, _) in found.items()}
+    ds = np.array([sign[k] * b.shrink_px for k, (b, _) in found.items()])
+    sigmas = np.array([b.sigma_px for b, _ in found.values()])
+    shrink = float(np.median(ds))
+    own = float(np.median(sigmas)) / np.sqrt(len(ds))
+    mad = 1.4826 * float(np.median(np.abs(ds - shrink)))
+    spread = 1.2533 * mad / np.sqrt(len(ds)) if len(ds) >= 3 else 0.0
+    sigma = float(max(own, spread, _SHRINK_SIGMA_FLOOR_PX))
+    applied = bool(np.isfinite(sigma) and abs(shrink) >= _SHRINK_SIGNIFICANCE * sigma)
+    largest = next(iter(found.values()))[0]  # dicts keep order: the largest marker first
+    result = EdgeShrink(
+        shrink_px=shrink,
+        sigma_px=sigma if np.isfinite(sigma) else 0.0,
+        markers=len(ds),
+        applied=applied,
+        dark_level=min(largest.border_level, largest.outside_level),
+        light_level=max(largest.border_level, largest.outside_level),
+    )
+    if not applied:
+        return list(detections), result
+    out = []
+    for det in detections:
+        if det.refinement not in ("edges", "model"):
+            out.append(det)
+            continue
+        cells = _marker_cells(dictionary or det.dictionary, det.id)
+        if cells is None:
+            out.append(det)
+            continue
+        k = id(det)
+        if k in sign:  # the border shrinks by the photo's d; its sides lie o inside that
+            shift = sign[k] * shrink - found[k][0].outer_px
+        else:  # not measured: its border against the quiet zone, sampled at mid-border
+            shift = _polarity(full, det.corners_px, cells.shape[0]) * shrink
+        out.append(
+            replace(
+                det,
+                corners_px=_moved_out(det.corners_px, cells.shape[0], shift, camera),
+                edge_shift_px=shift,
+            )
+        )
+    return out, result
+
+
+def _polarity(image: np.ndarray, corners_px: FloatArray, n: int) -> float:
+    """1.0 where the marker's border is darker than the quiet zone beyond it, else -1.0."""
+    square = np.array([[0, 0], [n, 0], [n, n], [0, n]], np.float32)
+    h = cv2.getPerspectiveTransform(square, np.asarray(corners_px, np.float32))
+    t = np.linspace(1.0, n - 1.0, 8)
+    levels = []
+    for depth in (0.5, -0.5):  # mid-border, then half a module beyond it
+        lo, hi = np.full_like(t, depth), np.full_like(t, n - depth)
+        ring = np.concatenate(
+            [np.stack(p, axis=1) for p in ((t, lo), (t, hi), (lo, t), (hi, t))]
+        ).astype(np.float32)
+        px = cv2.perspectiveTransform(ring.reshape(-1, 1, 2), h).reshape(-1, 2)
+        picked = image[
+            np.clip(np.round(px[:, 1]).astype(int), 0, image.shape[0] - 1),
+            np.clip(np.round(px[:, 0]).astype(int), 0, image.shape[1] - 1),
+        ]
+        if picked.ndim == 2:  # BGR samples: converted as the photo would be
+            picked = to_gray(picked.reshape(len(px), 1, 3))
+        levels.append(float(np.median(picked)))
+    return 1.0 if levels[0] < levels[1] else -1.0

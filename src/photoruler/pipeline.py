@@ -30,9 +30,9 @@ from .geometry import parallax_excess, parallax_growth
 from .imaging import Pyramid
 from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .lens import fit_lens, unapplied_barrel_k1
-from .markers import detect_markers, display_name, edge_residual_px, survey
+from .markers import detect_markers, display_name, edge_residual_px, survey, undo_edge_shrink
 from .plane import fit_plane, prior_camera
-from .segment import marker_edge_width_px, segment_objects
+from .segment import marker_edge_response, segment_objects
 from .thickness import estimate_thickness
 from .types import (
     CameraModel,
@@ -111,6 +111,11 @@ def measure_image(
                 prior, distortion=(lens.k1, 0.0, 0.0, 0.0, 0.0), distortion_source=lens.source
             )
     clock.lap("lens")
+    shrink = None  # measured on the markers through the lens, where it distorts
+    if opts.tone_correction:
+        detections, shrink = undo_edge_shrink(
+            pyramid, detections, dictionary=opts.dictionary, camera=camera
+        )
     layout = None
     if opts.board is not None:
         layout = get_layout(opts.board, opts.dictionary)
@@ -128,6 +133,8 @@ def measure_image(
     ) / 3.0
     if ref.locking_px is not None:
         sigma_px = max(sigma_px, ref.locking_px)
+    if shrink is not None and shrink.applied:  # the correction's own error moves every side
+        sigma_px = float(np.hypot(sigma_px, shrink.sigma_px))
     fit = partial(
         fit_plane,
         detections,
@@ -138,7 +145,7 @@ def measure_image(
         exif=image.exif,
         corner_sigma_px=float(np.clip(sigma_px, 0.02, 2.0)),
     )
-    plane = fit(camera=camera)
+    plane = replace(fit(camera=camera), edge_shrink=shrink)
     # the lens fit's own error: the plane again with k1 one (relative) sigma smaller (or
     # larger, should that plane be refused)
     lens_plane, rel = None, 0.0
@@ -168,12 +175,16 @@ def measure_image(
     if plane.method == "board" and plane.board in MAT_FREE_AREA_MM:
         x0, y0, x1, y1 = MAT_FREE_AREA_MM[plane.board]
         search = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+    # the markers' edges as an outline's are measured: their width judges the outlines'
+    # softness, and where the photo's edges shrink, their shift corrects the outlines
+    edge_response = marker_edge_response(pyramid, plane, working_size_px=opts.working_size_px)
     regions, _ = segment_objects(
         pyramid,
         plane,
         working_size_px=opts.working_size_px,
         min_area_mm2=opts.min_object_area_mm2,
         search_polygon_mm=search,
+        edge_response=edge_response if edge_response and edge_response.shift_px else None,
     )
     clock.lap("segment")
     heights = opts.object_height_mm
@@ -186,11 +197,7 @@ def measure_image(
     if bound_plane is not None:  # signed: what the strongest possible k1 would change
         lens_bias_mm = _moved_by(objects, measure_objects(regions, bound_plane, heights_mm=heights))
     clock.lap("measure")
-    marker_edge_px = (
-        marker_edge_width_px(pyramid, plane, working_size_px=opts.working_size_px)
-        if objects
-        else None
-    )
+    marker_edge_px = edge_response.width_px if objects and edge_response else None
     objects, warnings = _judge(
         objects,
         plane,

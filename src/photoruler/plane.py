@@ -233,6 +233,7 @@ def fit_plane(
                 corners_mm=apply_homography(to_plane, m.corners_px),
                 size_mm=marker_size_mm,
                 reference=m.id in ref_ids and any(m is r for r in refs),
+                edge_shift_px=m.edge_shift_px,
             )
         )
     pts_mm = np.concatenate([apply_homography(to_plane, r.corners_px) for r in refs])
@@ -304,6 +305,7 @@ def _fit_board(
             corners_mm=apply_homography(to_plane, m.corners_px),
             size_mm=sizes.get(m.id),
             reference=m.id in layout.corners_mm,
+            edge_shift_px=m.edge_shift_px,
         )
         for m in detections
     ]

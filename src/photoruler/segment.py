@@ -66,7 +66,7 @@ import numpy as np
 
 from .geometry import outward_normals
 from .imaging import Pyramid, as_pyramid
-from .types import FloatArray, ObjectRegion, Plane, apply_homography
+from .types import EdgeResponse, FloatArray, ObjectRegion, Plane, apply_homography
 
 CANNY_HIGH = 0.15  # Sobel-of-log-intensity units: 8 x relative contrast per pixel
 CANNY_LOW = 0.07
@@ -251,6 +251,10 @@ _RING = np.ones((3, 3), np.uint8)  # a pixel all round
 _RING_BITS = np.array([[1, 2, 4], [128, 0, 8], [64, 32, 16]], np.float32)
 _END_CODES = np.zeros(256, np.uint8)  # the 24 arcs' codes, set once (10 ms as a 256 x 24 scan)
 _END_CODES[[sum(1 << ((s + k) % 8) for k in range(n)) for s in range(8) for n in (1, 2, 3)]] = 1
+_EDGE_SHIFT_CORNER = 0.15  # marker_edge_response's shift leaves out this much of a side
+# at each corner (where the outline rounds the corner)
+_TONE_GAMMA = 2.2  # the tone curve refine_outline's tone correction scales contrast by
+_TONE_MAX_WIDTH_RATIO = 2.0  # ... and an outline's edge width to the marker's, at most
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -1478,11 +1482,27 @@ def marker_edge_width_px(
     An object's outline much softer than this follows a ramp, not a printed or cut step:
     the rim of its own shadow, or a faint edge (see the pipeline's ``soft_outline`` flag).
     """
+    response = marker_edge_response(image, plane, working_size_px=working_size_px)
+    return None if response is None else response.width_px
+
+
+def marker_edge_response(
+    image: np.ndarray | Pyramid, plane: Plane, *, working_size_px: int = 1600
+) -> EdgeResponse | None:
+    """The markers' outer edges measured as an object's outline is (:func:`refine_outline`
+    at the working copy's scale): their median edge width (see
+    :func:`marker_edge_width_px`) and, where the photo's edges shrink
+    (``plane.edge_shrink`` applied, the markers' corners already corrected), how far that
+    outline lies on the dark side of the markers' sides, away from their corners: what
+    the outlines of objects as dark as the marker are moved back by (see
+    :func:`refine_outline`'s ``tone``). None when no marker's edge could be measured.
+    """
     pyr = as_pyramid(image)
     base = pyr.base
     _, w, _ = _working_factor(base.shape, working_size_px)
     f = base.shape[1] / w
-    widths = []
+    shrink = plane.edge_shrink
+    widths, shifts = [], []
     refs = [m for m in plane.markers if m.reference] or list(plane.markers)
     # the largest few: a board's dozens of markers would cost a millisecond each
     refs.sort(key=lambda m: -cv2.contourArea(m.corners_px.astype(np.float32)))
@@ -1494,9 +1514,47 @@ def marker_edge_width_px(
         if len(pts) < 16:
             continue
         # from a working px outside, as a coarse outline lies
-        _, width = refine_outline(base, pts + f * outward_normals(pts), scale=f, from_coarse=False)
+        got, width = refine_outline(
+            base, pts + f * outward_normals(pts), scale=f, from_coarse=False
+        )
         widths.append(median_edge_px(width, f))
-    return float(np.median(widths)) if widths else None
+        if shrink is not None and shrink.applied and m.edge_shift_px != 0.0:
+            shift = _shift_to_dark_px(corners, got, float(np.sign(m.edge_shift_px)))
+            if shift is not None:
+                shifts.append(shift)
+    if not widths:
+        return None
+    width_px = float(np.median(widths))
+    if shrink is None or not shrink.applied or not shifts:
+        return EdgeResponse(width_px=width_px)
+    lo = float(np.clip(shrink.dark_level / 255.0, 0.0, 0.99))
+    return EdgeResponse(
+        width_px=width_px,
+        shift_px=float(np.median(shifts)),
+        dark_level=lo,
+        light_level=float(np.clip(shrink.light_level / 255.0, lo + 0.01, 1.0)),
+    )
+
+
+def _shift_to_dark_px(corners_px: FloatArray, got_px: FloatArray, polarity: float) -> float | None:
+    """The median distance (px) of a marker's refined outline from its sides, towards its
+    border's dark side (``polarity`` 1: inwards, a black border; -1: outwards, a white
+    one), over the points at least ``_EDGE_SHIFT_CORNER`` of a side from the corners; None
+    if none."""
+    c = np.asarray(corners_px, float)
+    ends = np.roll(c, -1, 0)
+    side = float(np.mean(np.linalg.norm(ends - c, axis=1)))
+    near = np.min(np.linalg.norm(got_px[:, None, :] - c[None], axis=2), axis=1)
+    keep = got_px[near > _EDGE_SHIFT_CORNER * side]
+    if len(keep) == 0:
+        return None
+    # the signed distance inside the (convex) quadrilateral: the least over its sides' lines
+    # of the distance on the centre's side of each, exact away from the corners
+    along = (ends - c) / np.linalg.norm(ends - c, axis=1, keepdims=True)
+    normal = np.stack([-along[:, 1], along[:, 0]], axis=1)
+    normal *= np.sign(np.sum((c.mean(axis=0) - c) * normal, axis=1))[:, None]
+    inside = np.min(np.einsum("pkj,kj->pk", keep[:, None, :] - c[None], normal), axis=1)
+    return float(np.median(inside)) * polarity
 
 
 def _marker_mask_and_seeds(
@@ -1573,6 +1631,7 @@ def segment_objects(
     working_size_px: int = 1600,
     min_area_mm2: float = 20.0,
     search_polygon_mm: FloatArray | None = None,
+    edge_response: EdgeResponse | None = None,
     debug: bool = False,
 ) -> tuple[list[ObjectRegion], SegmentDebug | None]:
     """Segment the objects lying on the plane.
@@ -1584,6 +1643,8 @@ def segment_objects(
         working_size_px: long side of the working copy the regions are found on.
         min_area_mm2: smaller regions are specks, not objects.
         search_polygon_mm: only look inside this polygon on the plane (a mat's free area).
+        edge_response: the markers' edge response (:func:`marker_edge_response`); where it
+            has a shift, the photo's edges shrink and the outlines are corrected for it.
         debug: also return the intermediate masks.
 
     Returns:
@@ -1753,14 +1814,18 @@ def segment_objects(
         x1, y1 = pts_small.max(axis=0)
         touches = bool(x0 <= border or y0 <= border or x1 >= w - 1 - border or y1 >= h - 1 - border)
         others = (obj_labels, k + 1) if obj_labels is not None else None
-        refined, widths = refine_outline(gray_full, to_full(pts_small), scale=f, others=others)
+        refined, widths = refine_outline(
+            gray_full, to_full(pts_small), scale=f, others=others, tone=edge_response
+        )
         sharp, softest = median_edge_px(widths, f), softest_stretch_px(widths, f)
         # the coarse outline carries the edge band (a working px all round), which lifts a
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
         # once more, along the refined outline's own normals (see refine_outline)
-        refined, _ = refine_outline(gray_full, refined, scale=f, from_coarse=False, others=others)
+        refined, _ = refine_outline(
+            gray_full, refined, scale=f, from_coarse=False, others=others, tone=edge_response
+        )
         refined = _cut_small_loops(refined, LOOP_MAX_POINTS)
         if _area_mm2(plane, refined) < min_area_mm2:
             continue
@@ -1981,6 +2046,7 @@ def refine_outline(
     scale: float,
     from_coarse: bool = True,
     others: tuple[np.ndarray, int] | None = None,
+    tone: EdgeResponse | None = None,
 ) -> tuple[FloatArray, np.ndarray]:
     """Move a coarse outline onto the object's edge, sub-pixel, at full resolution.
 
@@ -2003,6 +2069,14 @@ def refine_outline(
     repeat the last one before): a neighbour a few px away would otherwise give the profile
     its far level and its edge (clutter 40006: a rect's side pulled onto a circle beside it,
     +17 % wide).
+
+    ``tone``: the markers' edge response, where the photo's edges shrink (see
+    :func:`marker_edge_response`). Each point then moves towards its edge's light side by
+    what the marker's outline was off, scaled by the outline's edge width against the
+    marker's and by its own contrast: a camera that blurs light, then encodes it, shifts an
+    edge by ``sigma * z(levels)`` (``z`` from a tone curve of gamma ``_TONE_GAMMA``; the
+    ratio of two edges' ``z`` is within 8 % of it for gamma 1.5-3), so a faint edge moves
+    little and an edge as dark as the marker's as much.
     """
     pts = _smooth_closed(np.asarray(pts_px, float), 1.0)
     n = len(pts)
@@ -2037,6 +2111,11 @@ def refine_outline(
         # beyond the sheet's edge, or in a shadow)
         ok &= ~_short_runs(low, _LOW_CONTRAST_MAX_POINTS)
     offset, width = _edge_offsets(o, s, ds, scale, c_sel, ok)
+    if tone is not None and tone.shift_px != 0.0:
+        full = float(np.iinfo(image.dtype).max) if image.dtype.kind in "ui" else 1.0
+        offset = offset + _tone_shift_px(
+            inside[rows, ch] / full, outside[rows, ch] / full, width, tone
+        )
     good = np.isfinite(offset)
     # a run of points that jumped outwards onto noise or a penumbra's rise, away from its
     # neighbours on both sides, is dropped before the gaps are filled (the median below only
@@ -2207,6 +2286,38 @@ def _stop_at_others(
     for r in rows:
         j = first + int(np.argmax(blocked[r]))
         lin[r, j:, :] = lin[r, j - 1, :]
+
+
+def _tone_shift_per_sigma(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """How far (in sigmas of the light's blur) an edge between encoded levels ``lo`` and
+    ``hi`` (0-1) reads towards its dark side, under a tone curve of gamma ``_TONE_GAMMA``:
+    the encoded halfway level's light, as a fraction of the step, through the inverse
+    normal CDF."""
+    from scipy.special import ndtri
+
+    a = np.clip(np.minimum(lo, hi), 1e-3, 1.0)
+    b = np.clip(np.maximum(lo, hi), 1e-3, 1.0)
+    la, lb = a**_TONE_GAMMA, b**_TONE_GAMMA
+    mid = ((a + b) / 2.0) ** _TONE_GAMMA
+    t = np.clip((mid - la) / np.maximum(lb - la, 1e-9), 1e-4, 0.5)
+    return np.asarray(-ndtri(t))
+
+
+def _tone_shift_px(
+    inside: np.ndarray, outside: np.ndarray, width: np.ndarray, tone: EdgeResponse
+) -> np.ndarray:
+    """Per outline point, the move (px, along the outward normal) that undoes the tone
+    curve's shift of its edge (see :func:`refine_outline`'s ``tone``): towards the light
+    side. ``inside``/``outside``: the point's levels (0-1) either side of its edge;
+    ``width``: the points' edge widths (1 sigma px, NaN where none was found)."""
+    marker = float(
+        _tone_shift_per_sigma(np.array([tone.dark_level]), np.array([tone.light_level]))[0]
+    )
+    fin = np.isfinite(width)
+    ratio = float(np.median(width[fin])) / tone.width_px if fin.any() else 1.0
+    ratio = float(np.clip(ratio, 1.0 / _TONE_MAX_WIDTH_RATIO, _TONE_MAX_WIDTH_RATIO))
+    shift = tone.shift_px * ratio * _tone_shift_per_sigma(inside, outside) / max(marker, 1e-6)
+    return np.where(inside < outside, shift, -shift)
 
 
 def _edge_offsets(

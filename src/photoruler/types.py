@@ -131,9 +131,14 @@ class MarkerDetection:
     # markers' sides but too weak to take off, where a side of this marker crosses so few
     # pixel rows (or columns) that its line can shift and tilt by about that much; else None
     locking_px: float | None = None
+    # how far (px) each side was moved outward to undo the photo's edge shrink (see
+    # EdgeShrink; negative: inward, a white-on-black marker, whose border grows); 0: not moved
+    edge_shift_px: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
+        if not np.isfinite(self.edge_shift_px):
+            raise ConfigError(f"edge_shift_px must be finite, got {self.edge_shift_px}")
         if self.locking_px is not None and not self.locking_px >= 0:
             raise ConfigError(f"locking_px must be >= 0 or None, got {self.locking_px}")
         if self.side_points_px and len(self.side_points_px) != 4:
@@ -151,6 +156,61 @@ class MarkerDetection:
         """Mean length of the four sides in pixels."""
         c = self.corners_px
         return float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+
+
+@dataclass(frozen=True, slots=True)
+class EdgeShrink:
+    """How far a photo's dark areas shrink at every edge, measured on its markers.
+
+    An edge's 50 % level lies on its dark side when the camera blurs light and then encodes
+    it (a tone curve: every phone), so dark squares read small, a marker most of all: its
+    corners come from its outer edges. A marker's black border is exactly one module wide,
+    so where a white cell adjoins it, the border's inner edge lies one module inside the
+    outer one; the border's measured width shows the shrink (see
+    ``markers.measure_edge_shrink``).
+    """
+
+    shrink_px: float  # positive: dark areas read small by this much at each edge (full px)
+    sigma_px: float  # its standard error
+    markers: int  # how many markers measured it
+    applied: bool  # significant, so the markers' corners (and the outlines) were corrected
+    # the encoded levels (0-255) of the largest measured marker's black and of the paper
+    # beside it (what the outlines' correction scales their own contrast against)
+    dark_level: float = 0.0
+    light_level: float = 255.0
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.shrink_px):
+            raise ConfigError(f"shrink_px must be finite, got {self.shrink_px}")
+        if not self.sigma_px >= 0:
+            raise ConfigError(f"sigma_px must be >= 0, got {self.sigma_px}")
+        if self.markers < 1:
+            raise ConfigError(f"markers must be >= 1, got {self.markers}")
+
+
+@dataclass(frozen=True, slots=True)
+class EdgeResponse:
+    """The markers' outer edges measured as an object's outline is (``segment``): what an
+    outline of known position reads in this photo."""
+
+    width_px: float  # median edge width (1 sigma, full px)
+    # how far that outline lies on the dark side of the markers' (corrected) sides (px);
+    # 0 where the photo's edges do not shrink (EdgeShrink not applied)
+    shift_px: float = 0.0
+    # the encoded levels (0-1) of the marker's black and of the paper beside it
+    dark_level: float = 0.0
+    light_level: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.width_px > 0:
+            raise ConfigError(f"width_px must be > 0, got {self.width_px}")
+        if not np.isfinite(self.shift_px):
+            raise ConfigError(f"shift_px must be finite, got {self.shift_px}")
+        if not 0.0 <= self.dark_level < self.light_level <= 1.0:
+            raise ConfigError(
+                f"levels must satisfy 0 <= dark < light <= 1, got {self.dark_level}, "
+                f"{self.light_level}"
+            )
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -296,6 +356,7 @@ class PlaneMarker:
     corners_mm: FloatArray  # (4, 2), measured through the plane's homography
     size_mm: float | None  # nominal printed side, None when unknown
     reference: bool  # whether its corners defined the plane
+    edge_shift_px: float = 0.0  # its sides' edge-shrink correction (MarkerDetection's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "corners_px", as_points("corners_px", self.corners_px, 4))
@@ -331,6 +392,7 @@ class Plane:
     scale_xy: tuple[float, float] | None = None  # fitted x/y scale of the print (1.0 = exact)
     covariance: FloatArray | None = None  # (8, 8) covariance of image_to_plane's entries
     warnings: tuple[str, ...] = ()
+    edge_shrink: EdgeShrink | None = None  # the markers' edge shrink (None: not measured)
 
     def __post_init__(self) -> None:
         object.__setattr__(

@@ -104,6 +104,7 @@ def build_options(
     object_height: str | None,
     camera: object | None = None,
     fit_lens: bool = True,
+    tone_correction: bool = True,
 ) -> MeasureOptions:
     """MeasureOptions from the shared command-line options."""
     size = parse_length_mm(marker_size) if marker_size is not None else None
@@ -127,6 +128,7 @@ def build_options(
         object_height_mm=parse_heights(object_height),
         camera=camera,
         fit_lens=fit_lens,
+        tone_correction=tone_correction,
     )
 
 
@@ -243,6 +245,15 @@ def print_warnings(m: Measurement) -> None:
     "straight edges where they show, else to the markers' sides "
     '(the JSON\'s "lens" block says what was found).',
 )
+@click.option(
+    "--tone-correction/--no-tone-correction",
+    "tone_correction",
+    default=True,
+    show_default=True,
+    help="Measure on the markers how far the photo's dark areas shrink at their edges "
+    "(a camera's tone curve) and correct the markers and the outlines for it "
+    '(the JSON\'s plane "edge_shrink" says what was found).',
+)
 @batch_options
 def measure(
     images: tuple[str, ...],
@@ -261,6 +272,7 @@ def measure(
     camera_name: str | None,
     calibration_file: str | None,
     lens_fit: bool,
+    tone_correction: bool,
     **batch_opts: Any,
 ) -> int | None:
     """Measure the objects in photo(s).
@@ -297,6 +309,7 @@ def measure(
         object_height=object_height,
         camera=camera,
         fit_lens=lens_fit,
+        tone_correction=tone_correction,
     )
     if is_batch(images, batch_opts):
         return run_batch_command(

@@ -29,6 +29,7 @@ def marker_dict(m: PlaneMarker) -> dict[str, Any]:
         "corners_mm": _pts(m.corners_mm),
         "size_mm": m.size_mm,
         "reference": m.reference,
+        "edge_shift_px": _r(m.edge_shift_px, 4),
     }
 
 
@@ -88,6 +89,14 @@ def to_dict(m: Measurement) -> dict[str, Any]:
         plane["board"] = p.board
     if p.scale_xy is not None:
         plane["scale_xy"] = [_r(p.scale_xy[0], 5), _r(p.scale_xy[1], 5)]
+    if p.edge_shrink is not None:
+        e = p.edge_shrink
+        plane["edge_shrink"] = {
+            "shrink_px": _r(e.shrink_px, 4),
+            "sigma_px": _r(e.sigma_px, 4),
+            "markers": e.markers,
+            "applied": e.applied,
+        }
     doc: dict[str, Any] = {
         "version": SCHEMA_VERSION,
         "image": m.image,
