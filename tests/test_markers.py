@@ -492,3 +492,29 @@ def test_a_marker_beyond_the_measured_ones_is_moved_by_its_own_polarity() -> Non
     assert _polarity(image, det.corners_px, n) == 1.0
     assert _polarity(255 - image, det.corners_px, n) == -1.0
     assert _polarity(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), det.corners_px, n) == 1.0
+
+
+@pytest.mark.parametrize(
+    "seed, category", [(1007, "clutter"), (1002, "flat"), (1000, "small_marker")]
+)
+def test_every_white_cell_beside_the_border_is_measured(seed: int, category: str) -> None:
+    """Each side's white cells next to the border are found through the marker turned to put
+    that side on top (clutter 1007's marker has one such cell on top and four on its other
+    sides): the border's shrink is the true one (half the detected side's shortfall) to
+    0.03 px, with a standard error under 0.03 px."""
+    from dataclasses import replace
+
+    from photoruler.markers import _marker_cells, border_shrink_px
+    from photoruler.synth import random_scene, render
+
+    scene = replace(random_scene(seed, category), tone_curve="srgb")
+    image, truth = render(scene)
+    (det,) = detect_markers(image, dictionary=scene.markers[0].dictionary)
+    cells = _marker_cells(det.dictionary, det.id)
+    assert cells is not None
+    t = truth.markers[0].corners_px
+    true_px = (np.linalg.norm(np.roll(t, -1, 0) - t, axis=1).mean() - det.side_px) / 2.0
+    got = border_shrink_px(image, det.corners_px, cells)
+    assert got is not None and true_px > 0.2
+    assert got.shrink_px == pytest.approx(true_px, abs=0.03)
+    assert got.sigma_px < 0.03

@@ -1169,9 +1169,11 @@ def border_shrink_px(
     vv = np.broadcast_to(
         np.array([0.0, 1.0])[None, :, None, None] + v[None, None, :, None], uu.shape
     )
-    # undone turns: (u, v) -> (n - v, u), q times
-    x = np.select([q == 0, q == 1, q == 2], [uu, n - vv, n - uu], vv)
-    y = np.select([q == 0, q == 1, q == 2], [vv, uu, n - vv], n - uu)
+    # back into the marker's frame: np.rot90(cells, -q) turns the marker clockwise, so its
+    # top side is the marker's left (q = 1), bottom (2) or right (3) side, and a point (u, v)
+    # of it is the marker's (v, n - u), (n - u, n - v) or (n - v, u)
+    x = np.select([q == 0, q == 1, q == 2], [uu, vv, n - uu], n - vv)
+    y = np.select([q == 0, q == 1, q == 2], [vv, n - uu, n - vv], uu)
     square = np.array([[0, 0], [n, 0], [n, n], [0, n]], np.float32)
     h = cv2.getPerspectiveTransform(square, c.astype(np.float32))
     allpts = np.stack([x, y], axis=-1).astype(np.float32)
@@ -1195,7 +1197,13 @@ def border_shrink_px(
     ).astype(np.float64)
     profiles = samples.reshape(len(cells_at), 2, len(v), len(u)).mean(axis=3)
     outer, out_level, border_level = _crossings(profiles[:, 0], v)
-    inner, _, _ = _crossings(profiles[:, 1], v)
+    inner, inner_border, cell_level = _crossings(profiles[:, 1], v)
+    # a profile with less than half the marker's usual contrast crosses no printed edge (a
+    # cell covered, a glare): left out
+    step = np.abs(border_level - out_level)
+    least = 0.5 * float(np.median(step))
+    inner[np.abs(cell_level - inner_border) < least] = np.nan
+    outer[step < least] = np.nan
     widths = (1.0 + inner - outer) * module_px
     outers = outer * module_px
     borders, outsides = border_level, out_level
