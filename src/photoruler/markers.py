@@ -1268,12 +1268,12 @@ def undo_edge_shrink(
     bias, for comparison. ``dictionary``: the one they were detected with, as given to
     ``detect_markers`` (a YAML file's path; default: each detection's own name); ``camera``:
     the lens, where known (see ``border_shrink_px``). Returns the
-    detections and the shrink (None: nothing measured).
+    detections and the shrink (None: nothing measured, or too few cells to tell).
     """
     full = as_pyramid(image).base
     ours = [d for d in detections if d.refinement in ("edges", "model")]
     ours.sort(key=lambda d: -d.side_px)
-    found: dict[int, tuple[_Border, int]] = {}  # index in detections -> border, n
+    found: dict[int, tuple[_Border, int]] = {}  # id() of a detection -> its border, n
     for det in ours:
         cells = _marker_cells(dictionary or det.dictionary, det.id)
         if cells is None:
@@ -1296,11 +1296,13 @@ def undo_edge_shrink(
     mad = 1.4826 * float(np.median(np.abs(ds - shrink)))
     spread = 1.2533 * mad / np.sqrt(len(ds)) if len(ds) >= 3 else 0.0
     sigma = float(max(own, spread, _SHRINK_SIGMA_FLOOR_PX))
-    applied = bool(np.isfinite(sigma) and abs(shrink) >= _SHRINK_SIGNIFICANCE * sigma)
+    if not np.isfinite(sigma):  # too few cells beside the borders to tell
+        return list(detections), None
+    applied = bool(abs(shrink) >= _SHRINK_SIGNIFICANCE * sigma)
     largest = next(iter(found.values()))[0]  # dicts keep order: the largest marker first
     result = EdgeShrink(
         shrink_px=shrink,
-        sigma_px=sigma if np.isfinite(sigma) else 0.0,
+        sigma_px=sigma,
         markers=len(ds),
         applied=applied,
         dark_level=min(largest.border_level, largest.outside_level),
