@@ -395,9 +395,9 @@ def main() -> None:
     )
     real: list[str] = []
     if not args.no_real:
-        from real_photos import real_table
+        from real_photos import calibration_table, real_table
 
-        real = real_table()
+        real = real_table() + [""] + calibration_table()
     text = "\n".join(lines) + "\n\n" + "\n".join(real) + "\n"
     print()
     print(text)

@@ -9,7 +9,10 @@ compared with the board's layout. Columns: median / max |error| % for plain Open
 edge-line fit (the default); then how many of the centre distances from the reference to
 the other markers lie within photoruler's 95 % interval (``photoruler.measure`` with the
 reference as ``marker_id``: the plane's error bars, the part every object's size has from
-the markers; see ``realdata.interval_check``).
+the markers; see ``realdata.interval_check``). A second table measures the photos whose
+camera's OpenCV calibration is supplied (the ``img_0x`` webcam's ``tutorial_camera_charuco.yml``)
+as a user would, without it and with it as ``--calibration``: a real check of reading an
+OpenCV calibration file and undistorting with it (``realdata.measured_errors``).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from realdata import PHOTOS, evaluate, interval_check, real_root
+from realdata import PHOTOS, evaluate, interval_check, measured_errors, real_root
 
 METHODS = ("none", "subpix", "contour", "apriltag", "edges")
 
@@ -78,5 +81,39 @@ def real_table() -> list[str]:
     return lines
 
 
+def calibration_table() -> list[str]:
+    """Markdown table lines: the photos whose camera's OpenCV calibration is supplied,
+    measured as a user would without it and with it (``--calibration FILE``)."""
+    root = real_root()
+    if root is None:
+        return ["(real photos not found: ../shared/data/real is absent)"]
+    lines = [
+        "Real photos with their camera's OpenCV calibration (`--calibration "
+        "tutorial_camera_charuco.yml`): median / max |error| % of the other markers' sides "
+        "and centre distances, measured as a user would (the largest marker as --marker-id)",
+        "",
+        "| photo | without (lens fitted where significant) | with the calibration |",
+        "|---|---|---|",
+    ]
+    pooled: dict[bool, list[float]] = {False: [], True: []}
+    for p in PHOTOS:
+        if p.calibration is None:
+            continue
+        cells = []
+        for calibrated in (False, True):
+            e = measured_errors(p, root, calibrated=calibrated) * 100
+            pooled[calibrated].extend(e)
+            cells.append(f"{np.median(e):.2f} / {np.max(e):.1f}" if len(e) else "—")
+        lines.append(f"| {p.name} | " + " | ".join(cells) + " |")
+    lines.append(
+        "| **all, median / max** | "
+        + " | ".join(f"{np.median(pooled[c]):.2f} / {np.max(pooled[c]):.1f}" for c in (False, True))
+        + " |"
+    )
+    return lines
+
+
 if __name__ == "__main__":
     print("\n".join(real_table()))
+    print()
+    print("\n".join(calibration_table()))

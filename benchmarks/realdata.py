@@ -38,6 +38,7 @@ class RealPhoto:
     groups: dict[int, int] = field(default_factory=dict)  # id -> board (distances within one)
     inverted: bool = False
     note: str = ""
+    calibration: str | None = None  # the camera's OpenCV calibration file, where supplied
 
 
 def _charuco_5x7() -> dict[int, tuple[float, float]]:
@@ -70,6 +71,9 @@ def _grid(
 
 
 _HALCON_C, _HALCON_G = _halcon()
+# the img_0x webcam's calibration, obtained by OpenCV from img_00-img_03 (MANIFEST: chocclusion
+# came in the same commit and is taken as the same camera)
+_WEBCAM = "opencv_contrib_aruco_tutorial/tutorial_camera_charuco.yml"
 
 PHOTOS: tuple[RealPhoto, ...] = (
     RealPhoto("singlemarkersoriginal", "opencv_contrib_aruco_tutorial/singlemarkersoriginal.jpg",
@@ -79,12 +83,16 @@ PHOTOS: tuple[RealPhoto, ...] = (
     RealPhoto("gboriginal", "opencv_contrib_aruco_tutorial/gboriginal.png",
               "opencv_contrib_aruco_tutorial/tutorial_dict.yml", 40.0, _grid(5, 7, 50.0, 0, 40.0),
               note="custom dictionary; side 40 mm nominal (fits 41.5): judge centre distances"),
-    RealPhoto("img_00", "opencv_contrib_aruco_tutorial/img_00.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
-    RealPhoto("img_01", "opencv_contrib_aruco_tutorial/img_01.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
-    RealPhoto("img_02", "opencv_contrib_aruco_tutorial/img_02.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
-    RealPhoto("img_03", "opencv_contrib_aruco_tutorial/img_03.jpg", "DICT_6X6_250", 20.0, _charuco_5x7()),
+    RealPhoto("img_00", "opencv_contrib_aruco_tutorial/img_00.jpg", "DICT_6X6_250", 20.0, _charuco_5x7(),
+              calibration=_WEBCAM),
+    RealPhoto("img_01", "opencv_contrib_aruco_tutorial/img_01.jpg", "DICT_6X6_250", 20.0, _charuco_5x7(),
+              calibration=_WEBCAM),
+    RealPhoto("img_02", "opencv_contrib_aruco_tutorial/img_02.jpg", "DICT_6X6_250", 20.0, _charuco_5x7(),
+              calibration=_WEBCAM),
+    RealPhoto("img_03", "opencv_contrib_aruco_tutorial/img_03.jpg", "DICT_6X6_250", 20.0, _charuco_5x7(),
+              calibration=_WEBCAM),
     RealPhoto("chocclusion", "opencv_contrib_aruco_tutorial/chocclusion_original.jpg", "DICT_6X6_250", 20.0,
-              _charuco_5x7()),
+              _charuco_5x7(), calibration=_WEBCAM),
     RealPhoto("charuco2", "rmsalinas_charuco2/board_image.jpg", "DICT_ARUCO_MIP_36H12", 26.0,
               _grid(9, 5, 26.0, 1, 26.0), inverted=True, note="unsupported paper, not flat"),
     RealPhoto("deepcharuco", "junkybyte_deepcharuco/IMG_7412.png", "DICT_4X4_50", 7.5,
@@ -152,27 +160,75 @@ def evaluate(photo: RealPhoto, root: Path, method: str) -> RealResult:
     plane = fit_plane(
         dets, marker_size_mm=photo.side, image_size_px=img.size_px, reference_id=ref.id
     )
-    sides, dists = [], []
-    placed = {m.id: m for m in plane.markers}
-    for m in plane.markers:
-        if m.id == ref.id:
-            continue
-        sides.extend(np.abs(m.sides_mm - photo.side) / photo.side)
-    for a, b in itertools.combinations(sorted(placed), 2):
-        if photo.groups.get(a, 0) != photo.groups.get(b, 0):
-            continue
-        true = float(np.hypot(*np.subtract(photo.centres[a], photo.centres[b])))
-        got = float(np.linalg.norm(placed[a].center_mm - placed[b].center_mm))
-        dists.append(abs(got - true) / true)
+    sides, dists = _layout_errors(photo, plane.markers, ref.id)
     return RealResult(
         photo.name,
         method,
         len(dets),
         len(photo.centres),
         float(np.median([d.side_px for d in dets])),
-        np.asarray(sides),
-        np.asarray(dists),
+        sides,
+        dists,
     )
+
+
+def _layout_errors(photo: RealPhoto, markers, ref_id: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+    """Relative |error| of the layout's markers other than the reference: their sides, and
+    every centre-to-centre distance within one board (``markers``: a plane's)."""
+    placed = {m.id: m for m in markers if m.id in photo.centres}
+    sides = [
+        abs(s - photo.side) / photo.side
+        for m in placed.values()
+        if m.id != ref_id
+        for s in m.sides_mm
+    ]
+    dists = []
+    for a, b in itertools.combinations(sorted(placed), 2):
+        if photo.groups.get(a, 0) != photo.groups.get(b, 0):
+            continue
+        true = float(np.hypot(*np.subtract(photo.centres[a], photo.centres[b])))
+        got = float(np.linalg.norm(placed[a].center_mm - placed[b].center_mm))
+        dists.append(abs(got - true) / true)
+    return np.asarray(sides, dtype=float), np.asarray(dists, dtype=float)
+
+
+def _measured(photo: RealPhoto, root: Path, camera=None):  # type: ignore[no-untyped-def]
+    """(photoruler.measure's result as a user gets it, the reference's id), the largest
+    marker as ``marker_id``; None when fewer than two of the layout's markers are found."""
+    import photoruler
+
+    img, dictionary, dets = _detected(photo, root)
+    if len(dets) < 2:
+        return None
+    ref = max(dets, key=lambda d: d.side_px)
+    m = photoruler.measure(
+        img,
+        marker_size_mm=photo.side,
+        dictionary=dictionary,
+        marker_id=ref.id,
+        inverted=photo.inverted,
+        camera=camera,
+    )
+    return m, ref.id
+
+
+def measured_errors(photo: RealPhoto, root: Path, *, calibrated: bool = False) -> np.ndarray:
+    """Relative |error| of the other markers' sides and centre distances as a user measures
+    the photo (see ``_measured``: the lens fit, the edge shrink and the rest of the pipeline
+    as its defaults are), with the photo's OpenCV calibration file as ``--calibration``
+    gives it where ``calibrated``."""
+    from photoruler.profiles import load_camera
+
+    camera = None
+    if calibrated:
+        if photo.calibration is None:
+            raise ValueError(f"{photo.name} has no calibration")
+        camera = load_camera(path=root / photo.calibration)
+    got = _measured(photo, root, camera)
+    if got is None:
+        return np.zeros(0)
+    m, ref_id = got
+    return np.concatenate(_layout_errors(photo, m.plane.markers, ref_id))
 
 
 @dataclass(frozen=True)
@@ -198,33 +254,25 @@ def interval_check(photo: RealPhoto, root: Path) -> IntervalCheck:
     noise (a corner's sigma over 2, at that marker's mm per px), in quadrature: the same
     parts an object's size has from its plane.
     """
-    import photoruler
     from photoruler.types import apply_homography
     from photoruler.uncertainty import plane_sigma_points
 
-    img, dictionary, dets = _detected(photo, root)
-    if len(dets) < 2:
+    got = _measured(photo, root)
+    if got is None:
         return IntervalCheck(photo.name, np.zeros(0))
-    ref = max(dets, key=lambda d: d.side_px)
-    m = photoruler.measure(
-        img,
-        marker_size_mm=photo.side,
-        dictionary=dictionary,
-        marker_id=ref.id,
-        inverted=photo.inverted,
-    )
+    m, ref_id = got
     plane = m.plane
     hs = plane_sigma_points(plane)
     placed = {q.id: q for q in plane.markers}
-    home = placed[ref.id].corners_px.mean(axis=0)
+    home = placed[ref_id].corners_px.mean(axis=0)
     z = []
     for q in plane.markers:
-        if q.id == ref.id or q.id not in photo.centres:
+        if q.id == ref_id or q.id not in photo.centres:
             continue
-        if photo.groups.get(q.id, 0) != photo.groups.get(ref.id, 0):
+        if photo.groups.get(q.id, 0) != photo.groups.get(ref_id, 0):
             continue
-        true = float(np.hypot(*np.subtract(photo.centres[q.id], photo.centres[ref.id])))
-        got = float(np.linalg.norm(q.center_mm - placed[ref.id].center_mm))
+        true = float(np.hypot(*np.subtract(photo.centres[q.id], photo.centres[ref_id])))
+        dist = float(np.linalg.norm(q.center_mm - placed[ref_id].center_mm))
         pts = np.array([home, q.corners_px.mean(axis=0)])
         if plane.camera is not None and plane.camera.distortion:
             pts = plane.camera.undistort(pts)
@@ -237,5 +285,5 @@ def interval_check(photo: RealPhoto, root: Path) -> IntervalCheck:
             np.mean(np.linalg.norm(np.roll(q.corners_px, -1, 0) - q.corners_px, axis=1))
         )
         own = plane.corner_sigma_px / 2.0 * float(np.mean(q.sides_mm)) / side_px
-        z.append((got - true) / np.sqrt(var + own**2))
+        z.append((dist - true) / np.sqrt(var + own**2))
     return IntervalCheck(photo.name, np.asarray(z))

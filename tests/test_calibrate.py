@@ -166,3 +166,152 @@ def test_measuring_with_the_lens_profile_removes_distortion_error():
     assert err(fixed) < 0.008
     assert err(fixed) < err(plain) / 2
     assert fixed.to_dict()["camera"]["focal_source"] == "profile"
+
+
+# --- calibration files written by OpenCV (cv::FileStorage) and ROS -------------------------
+
+_K = np.array([[1000.5, 0.0, 640.25], [0.0, 1010.0, 479.75], [0.0, 0.0, 1.0]])
+_DIST8 = (-0.18, 0.03, 1e-4, -2e-4, 0.01, 0.002, -0.001, 0.0005)
+
+
+def _write_opencv(path, k=_K, dist=_DIST8[:5], size=(1280, 960), *, matrix_key="camera_matrix"):  # type: ignore[no-untyped-def]
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    if size:
+        fs.write("image_width", size[0])
+        fs.write("image_height", size[1])
+    if k is not None:
+        fs.write(matrix_key, np.asarray(k, float))
+    if dist is not None:
+        fs.write("distortion_coefficients", np.asarray(dist, float).reshape(1, -1))
+    fs.release()
+    return path
+
+
+def _write_text(path, text):  # type: ignore[no-untyped-def]
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".yml", ".xml", ".json"])
+@pytest.mark.parametrize("n_coeffs", [5, 8])
+def test_an_opencv_calibration_file_reads_as_it_was_written(tmp_path, suffix, n_coeffs):
+    path = _write_opencv(tmp_path / f"webcam{suffix}", dist=_DIST8[:n_coeffs])
+    cam = load_camera(path=path)
+    assert cam.focal_px == 1000.5 and cam.principal_px == (640.25, 479.75)
+    assert cam.aspect == 1010.0 / 1000.5
+    assert cam.distortion == _DIST8[:n_coeffs]  # every coefficient kept (no silent cut to 5)
+    assert cam.image_size_px == (1280, 960)
+    assert cam.name == "webcam" and cam.distortion_source == "profile"
+
+
+def test_other_names_opencv_samples_use_and_no_image_size(tmp_path):
+    cam = load_camera(path=_write_opencv(tmp_path / "c.yaml", size=None, matrix_key="cameraMatrix"))
+    assert cam.focal_px == 1000.5 and cam.image_size_px is None
+
+
+def test_a_ros_camera_info_file(tmp_path):
+    path = tmp_path / "head_camera.yaml"  # what ROS's camera_calibration writes: no %YAML line
+    path.write_text(
+        "image_width: 640\nimage_height: 480\ncamera_name: head_camera\n"
+        "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [452.5, 0, 317.7, 0, 456.8, 277.8, 0, 0, 1]\n"
+        "distortion_model: plumb_bob\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.12, -1.08, 0.0001, -0.0004, 2.95]\n"
+    )
+    cam = load_camera(path=path)
+    assert (cam.focal_px, cam.principal_px, cam.image_size_px) == (
+        452.5,
+        (317.7, 277.8),
+        (640, 480),
+    )
+    assert cam.aspect == 456.8 / 452.5
+    assert cam.distortion == (0.12, -1.08, 0.0001, -0.0004, 2.95)
+    assert cam.name == "head_camera"
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: _write_opencv(p, k=None), "holds no 3x3 camera matrix"),
+        (
+            lambda p: _write_opencv(p, k=[[1000, 3, 640], [0, 1000, 480], [0, 0, 1]]),
+            "not \\[\\[fx, 0, cx\\]",
+        ),
+        (lambda p: _write_opencv(p, dist=_DIST8[:6]), "4, 5, 8, 12 or 14"),
+        (
+            lambda p: _write_text(p, "just a note, not a calibration\n"),
+            "not a calibration OpenCV can parse",
+        ),
+    ],
+)
+def test_a_bad_opencv_calibration_file_is_refused_in_one_line(tmp_path, make, message):
+    path = make(tmp_path / "cam.yml")
+    with pytest.raises(CalibrationError, match=message) as err:
+        load_camera(path=path)
+    assert "\n" not in str(err.value) and "cam.yml" in str(err.value)
+
+
+def test_a_profile_with_a_distortion_opencv_has_no_model_for_is_refused(tmp_path):
+    # six numbers used to be cut to five without a word
+    path = tmp_path / "cam.json"
+    path.write_text(
+        json.dumps({"focal_px": 1000.0, "principal_px": [640, 480], "distortion": [0.1] * 6})
+    )
+    with pytest.raises(CalibrationError, match="4, 5, 8, 12 or 14"):
+        load_camera(path=path)
+
+
+def test_measure_with_an_opencv_calibration_file_as_with_the_same_json_profile(tmp_path):
+    from photoruler.cli import cli
+    from photoruler.profiles import camera_to_dict
+    from photoruler.synth import random_scene, render
+
+    scene = random_scene(3, "lens", image_size_px=(1280, 960))
+    img, truth = render(scene)
+    mk = truth.markers[0]
+    photo = tmp_path / "lens.png"
+    cv2.imwrite(str(photo), img)
+    k = np.asarray(truth.camera.K, float)
+    dist = tuple(float(v) for v in truth.camera.distortion)
+    yml = _write_opencv(tmp_path / "cam.yml", k=k, dist=dist, size=(1280, 960))
+    # the rational model with k4 = k5 = k6 = 0 is the same lens
+    rational = _write_opencv(tmp_path / "rational.xml", k=k, dist=dist + (0.0, 0.0, 0.0))
+    js = tmp_path / "cam.json"
+    js.write_text(json.dumps(camera_to_dict(load_camera(path=yml))))
+    docs = {}
+    for f in (yml, rational, js):
+        r = CliRunner().invoke(
+            cli,
+            ["measure", str(photo), "--marker-size", str(mk.size_mm), "--dict", mk.dictionary,
+             "--calibration", str(f), "--json"],
+        )  # fmt: skip
+        assert r.exit_code == 0, r.output
+        docs[f.suffix] = json.loads(r.stdout)
+    assert docs[".yml"]["camera"]["distortion_source"] == "profile"
+    assert docs[".yml"]["objects"] == docs[".json"]["objects"]
+    for a, b in zip(docs[".yml"]["objects"], docs[".xml"]["objects"], strict=True):
+        assert a["length_mm"] == pytest.approx(b["length_mm"], rel=1e-9)
+        assert a["width_mm"] == pytest.approx(b["width_mm"], rel=1e-9)
+    # and the lens is taken out: every object within 1 % of its true length
+    for t in truth.objects:
+        o = min(
+            docs[".yml"]["objects"],
+            key=lambda o: np.hypot(
+                o["center_px"][0] - t.center_px[0], o["center_px"][1] - t.center_px[1]
+            ),
+        )
+        assert o["length_mm"] == pytest.approx(t.length_mm, rel=0.01)
+
+
+def test_the_real_webcams_opencv_calibration_reads_and_helps(real_root):  # type: ignore[no-untyped-def]
+    from realdata import PHOTOS, measured_errors
+
+    cam = load_camera(path=real_root / "opencv_contrib_aruco_tutorial/tutorial_camera_charuco.yml")
+    assert cam.focal_px == pytest.approx(452.5107, abs=1e-4)
+    assert cam.image_size_px == (640, 480) and len(cam.distortion) == 5
+    photos = [p for p in PHOTOS if p.calibration]
+    assert len(photos) == 5
+    without = np.concatenate([measured_errors(p, real_root) for p in photos])
+    with_cal = np.concatenate([measured_errors(p, real_root, calibrated=True) for p in photos])
+    # measured 1.44 % without and 1.16 % with (benchmarks/real_photos.py)
+    assert np.median(with_cal) < np.median(without)
+    assert np.median(with_cal) < 0.013

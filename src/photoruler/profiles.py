@@ -2,7 +2,10 @@
 
 A profile holds the camera matrix and distortion at the image size it was calibrated at; a
 photo of another size with the same aspect ratio (a resized export) scales the matrix, any
-other size is refused.
+other size is refused. A calibration file may also be one written by OpenCV's
+``cv::FileStorage`` (YAML or XML: ``camera_matrix`` and ``distortion_coefficients``, as
+OpenCV's calibration samples write them) or a ROS ``camera_info`` YAML; its distortion is
+OpenCV's, with 4, 5, 8, 12 or 14 coefficients.
 """
 
 from __future__ import annotations
@@ -14,10 +17,35 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import CalibrationError, ConfigError
 from .types import CameraModel
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+# the lengths of OpenCV's distortion vectors: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]])
+_DISTORTION_LENGTHS = (0, 4, 5, 8, 12, 14)
+# where an OpenCV calibration file keeps each part (its samples' names, then common others)
+_MATRIX_KEYS = ("camera_matrix", "cameraMatrix", "Camera_Matrix", "K", "intrinsic_matrix")
+_DISTORTION_KEYS = (
+    "distortion_coefficients",
+    "dist_coeffs",
+    "distCoeffs",
+    "Distortion_Coefficients",
+    "D",
+)
+_OPENCV_SUFFIXES = (".yml", ".yaml", ".xml")
+
+
+def _distortion(values: Any, source: str) -> tuple[float, ...]:
+    """OpenCV's distortion vector, checked: a length OpenCV knows, finite numbers."""
+    d = tuple(float(v) for v in values)
+    if len(d) not in _DISTORTION_LENGTHS or not all(np.isfinite(d)):
+        raise CalibrationError(
+            f"{source}: the distortion must be 4, 5, 8, 12 or 14 finite OpenCV coefficients "
+            f"(k1, k2, p1, p2, k3, ...), got {len(d)}"
+        )
+    return d
 
 
 def profile_dir() -> Path:
@@ -58,7 +86,7 @@ def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraMod
                 principal_px=(float(k[0][2]), float(k[1][2])),
                 focal_source="profile",
                 distortion_source="profile",
-                distortion=tuple(float(v) for v in d.get("dist_coeffs", []))[:5],
+                distortion=_distortion(d.get("dist_coeffs", []), source),
                 name=d.get("name"),
                 aspect=float(k[1][1]) / float(k[0][0]),
                 image_size_px=(int(size[0]), int(size[1])) if size else None,
@@ -69,7 +97,7 @@ def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraMod
             principal_px=(float(d["principal_px"][0]), float(d["principal_px"][1])),
             focal_source="profile",
             distortion_source="profile",
-            distortion=tuple(float(v) for v in d.get("distortion", []))[:5],
+            distortion=_distortion(d.get("distortion", []), source),
             name=d.get("name"),
             aspect=float(d.get("aspect", 1.0)),
             image_size_px=(int(size[0]), int(size[1])) if size else None,
@@ -99,7 +127,8 @@ def save_profile(
 def load_camera(
     *, name: str | None = None, path: str | os.PathLike[str] | None = None
 ) -> CameraModel:
-    """A camera from a named profile or a calibration JSON file."""
+    """A camera from a named profile or a calibration file (photoruler's JSON, or one OpenCV
+    or ROS wrote: see :func:`camera_from_opencv_file`)."""
     if path is not None:
         p = Path(path)
         label = str(path)
@@ -121,13 +150,116 @@ def load_camera(
     else:
         raise ConfigError("give a profile name or a calibration file")
     try:
-        data = json.loads(p.read_text())
+        text = p.read_text(errors="replace")
     except FileNotFoundError:
         raise ConfigError(f"cannot read {label}: file not found") from None
-    except (OSError, json.JSONDecodeError) as e:
+    except OSError as e:
         raise CalibrationError(f"cannot read {label}: {e}") from None
-    cam = camera_from_dict(data, source=label)
+    if p.suffix.lower() in _OPENCV_SUFFIXES or text.lstrip().startswith(("%YAML", "<?xml")):
+        cam = camera_from_opencv_file(p, source=label)
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise CalibrationError(f"cannot read {label}: {e}") from None
+        if isinstance(data, dict) and any(isinstance(data.get(k), dict) for k in _MATRIX_KEYS):
+            cam = camera_from_opencv_file(p, source=label)  # cv::FileStorage's JSON
+        else:
+            cam = camera_from_dict(data, source=label)
     return cam if cam.name else replace(cam, name=name or p.stem)
+
+
+def camera_from_opencv_file(
+    path: str | os.PathLike[str], *, source: str | None = None
+) -> CameraModel:
+    """A camera from a calibration file OpenCV reads (``cv::FileStorage``: YAML, XML, JSON):
+    the camera matrix and the distortion under the names OpenCV's calibration samples write
+    (``camera_matrix``, ``distortion_coefficients``; also ``cameraMatrix``/``distCoeffs``,
+    ``K``/``D``), or a ROS ``camera_info`` YAML (the same names, each a map with ``data``);
+    the image size from ``image_width`` and ``image_height`` (or ``image_size``), where given.
+
+    Raises:
+        CalibrationError: not a file OpenCV can parse, or no camera matrix in it.
+    """
+    import cv2
+
+    label = source or str(path)
+    try:  # a parse error surfaces as cv2.error or as a SystemError wrapping it
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        opened = fs.isOpened()
+    except (cv2.error, SystemError) as e:
+        first = str(e.__cause__ or e).strip().splitlines()[-1]
+        # OpenCV's own prefix (version, source file, error code) says nothing to a user
+        first = re.sub(r"^OpenCV\([^)]*\) \S+: error: \([^)]*\) ", "", first)[:160]
+        raise CalibrationError(
+            f"cannot read {label}: not a calibration OpenCV can parse ({first})"
+        ) from None
+    if not opened:
+        raise CalibrationError(f"cannot read {label}: not a calibration OpenCV can parse")
+    try:
+        k = _first_matrix(fs, _MATRIX_KEYS)
+        if k is None or k.size != 9:
+            raise CalibrationError(
+                f"{label} holds no 3x3 camera matrix (looked for {', '.join(_MATRIX_KEYS)})"
+            )
+        k = k.reshape(3, 3)
+        if abs(k[0, 1]) > 1e-6 * abs(k[0, 0]) or k[1, 0] or k[2, 0] or k[2, 1] or k[2, 2] != 1:
+            raise CalibrationError(
+                f"{label}: the camera matrix is not [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]"
+            )
+        dist = _first_matrix(fs, _DISTORTION_KEYS)
+        size = _image_size(fs)
+        name = fs.getNode("camera_name")
+        return camera_from_dict(
+            {
+                "camera_matrix": k.tolist(),
+                "dist_coeffs": [] if dist is None else dist.ravel().tolist(),
+                "image_size_px": size,
+                "name": name.string() if name.isString() and name.string() else None,
+            },
+            source=label,
+        )
+    finally:
+        fs.release()
+
+
+def _first_matrix(fs: Any, keys: tuple[str, ...]) -> np.ndarray | None:
+    """The first of ``keys`` the file holds, as a float array: an OpenCV matrix, a sequence
+    of numbers, or a map with its numbers under ``data`` (ROS)."""
+    for key in keys:
+        node = fs.getNode(key)
+        if node.empty():
+            continue
+        values = _numbers(node)
+        if values is not None:
+            return values
+    return None
+
+
+def _numbers(node: Any) -> np.ndarray | None:
+    if node.isSeq():
+        return np.array([node.at(i).real() for i in range(node.size())], dtype=float)
+    if node.isMap():
+        if not node.getNode("dt").empty():  # an OpenCV matrix (rows, cols, dt, data)
+            m = node.mat()
+            return None if m is None else np.asarray(m, dtype=float)
+        data = node.getNode("data")
+        return None if data.empty() else _numbers(data)
+    return None
+
+
+def _image_size(fs: Any) -> list[int] | None:
+    w, h = fs.getNode("image_width"), fs.getNode("image_height")
+    if w.isReal() or w.isInt():
+        if h.isReal() or h.isInt():
+            return [int(w.real()), int(h.real())]
+    for key in ("image_size", "imageSize"):
+        node = fs.getNode(key)
+        if not node.empty():
+            v = _numbers(node)
+            if v is not None and v.size == 2:
+                return [int(v[0]), int(v[1])]
+    return None
 
 
 def fit_to_image(cam: CameraModel, size_px: tuple[int, int]) -> CameraModel:

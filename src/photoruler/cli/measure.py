@@ -234,7 +234,9 @@ def print_warnings(m: Measurement) -> None:
     "calibration_file",
     metavar="FILE",
     default=None,
-    help="A camera calibration JSON file.",
+    help="A camera calibration file: photoruler's JSON, OpenCV's YAML or XML "
+    "(camera_matrix and distortion_coefficients, as cv::FileStorage and OpenCV's "
+    "calibration samples write them) or a ROS camera_info YAML.",
 )
 @click.option(
     "--lens-fit/--no-lens-fit",
