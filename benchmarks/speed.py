@@ -4,6 +4,7 @@
     python benchmarks/speed.py --photos 5 --runs 7 --size 4000x3000
     python benchmarks/speed.py --working-size 512   # the segmentation on a smaller copy
     python benchmarks/speed.py --cold 5             # also one photo in a fresh process, as a user waits
+    python benchmarks/speed.py --category clutter   # other scenes (default tilt_mid: 500, 501, 502)
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
 photoruler's own loader (a JPEG straight into BGR by simplejpeg's libjpeg-turbo, EXIF
@@ -67,6 +68,11 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--size", default="4000x3000")
     ap.add_argument(
+        "--category",
+        default="tilt_mid",
+        help="the scenes' category (photoruler.synth.CATEGORIES; seeds 500, 501, ...)",
+    )
+    ap.add_argument(
         "--keep-freed-memory",
         action="store_true",
         help="tune glibc as a batch worker is (photoruler.batch.keep_freed_memory)",
@@ -94,7 +100,7 @@ def main() -> None:
     stages: list[dict[str, float]] = []
     refs = []  # each photo's reference marker
     for i in range(args.photos):
-        scene = random_scene(500 + i, "tilt_mid", image_size_px=(w, h))
+        scene = random_scene(500 + i, args.category, image_size_px=(w, h))
         img, _ = render(scene, supersample=1)
         path = tmp / f"photo{i}.jpg"
         cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, 92])
@@ -113,9 +119,12 @@ def main() -> None:
             )
             rows.append((decode, ours, thesis))
         last = rows[-args.runs :]
+        own = stages[-args.runs :]
         print(
             f"photo {i}: decode {statistics.median(r[0] for r in last):.3f} s, "
-            f"photoruler {statistics.median(r[1] for r in last):.3f} s, "
+            f"photoruler {statistics.median(r[1] for r in last):.3f} s "
+            f"(markers {statistics.median(st['markers'] for st in own):.3f} s, "
+            f"segment {statistics.median(st['segment'] for st in own):.3f} s), "
             f"thesis {statistics.median(r[2] for r in last):.3f} s",
             flush=True,
         )
@@ -127,7 +136,7 @@ def main() -> None:
     print()
     tuned = ", freed memory kept (as in a batch worker)" if args.keep_freed_memory else ""
     print(
-        f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo, one core, median of {args.photos} photos x {args.runs} runs{tuned}"
+        f"Time per {w}x{h} ({w * h / 1e6:.0f} MP) JPEG photo ({args.category}), one core, median of {args.photos} photos x {args.runs} runs{tuned}"
     )
     print()
     print("| step | seconds | x decode |")

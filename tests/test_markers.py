@@ -290,9 +290,57 @@ def test_markers_too_small_one_halving_further_down_are_searched_as_usual():
     image, truth = render(scene, supersample=1)
     ref = truth.markers[0]
     det = mk._detector(ref.dictionary, inverted=False, refinement="none")
-    assert mk._coarse_search(det, Pyramid(image), None) is None
+    found = mk._coarse_search(det, Pyramid(image), None)
+    assert found is None or not found.stands
     dets = detect_markers(image, dictionary=ref.dictionary)
     assert ref.id in [d.id for d in dets]
+
+
+def test_where_the_coarse_finds_do_not_stand_only_smaller_markers_are_searched_for(monkeypatch):
+    """A 12 MP photo whose marker is 45 px wide on the coarse copy (under COARSE_MIN_SIDE_PX):
+    one halving up, the search with OpenCV's small thresholding windows finds the marker
+    with the same corners as its full set of windows, in about half the time, and a marker
+    five times smaller beside it, which the coarse copy cannot see."""
+    import dataclasses
+
+    import photoruler.markers as mk
+    from photoruler.imaging import Pyramid
+    from photoruler.synth import random_scene, render
+    from photoruler.synth.scene import SceneMarker
+
+    scene = random_scene(501, "tilt_mid", image_size_px=(4000, 3000))
+    big = scene.markers[0]
+    small = SceneMarker(
+        dictionary=big.dictionary,
+        id=(big.id + 1) % 50,
+        size_mm=big.size_mm / 5,
+        tl_mm=(big.tl_mm[0] + big.size_mm + 10, big.tl_mm[1]),
+    )
+    image, truth = render(dataclasses.replace(scene, markers=(big, small)), supersample=1)
+    det = mk._detector(big.dictionary, inverted=False, refinement="none")
+    coarse = mk._coarse_search(det, Pyramid(image), None)
+    assert coarse is not None and not coarse.stands
+    assert [int(i) for i in coarse.ids.ravel()] == [big.id]  # the small one is out of its reach
+    got = detect_markers(Pyramid(image), dictionary=big.dictionary)
+    monkeypatch.setattr(mk, "_FINE_WINDOWS_PX", (3, 23))  # OpenCV's own windows
+    full = detect_markers(Pyramid(image), dictionary=big.dictionary)
+    assert [d.id for d in got] == [d.id for d in full] == sorted([big.id, small.id])
+    for a, b in zip(got, full, strict=True):
+        assert np.max(np.abs(a.corners_px - b.corners_px)) < 0.01
+    for d in got:
+        true = next(t for t in truth.markers if t.id == d.id).corners_px
+        assert np.max(np.linalg.norm(d.corners_px - true, axis=1)) < 0.15
+
+
+def test_a_coarse_find_the_fine_search_lacks_is_kept_once():
+    from photoruler.markers import _merged
+
+    sq = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [0.0, 100.0]])
+    coarse = [(3, sq + 0.8), (5, sq + 500.0)]
+    fine = [(3, sq), (3, sq + 1000.0)]  # id 3 twice (two prints of one marker), 5 not found
+    got = _merged(fine, coarse)
+    assert [i for i, _ in got] == [3, 3, 5]  # the coarse 3 is the fine one beside it
+    assert np.array_equal(got[2][1], sq + 500.0)
 
 
 def test_a_named_marker_missing_from_the_coarse_search_is_searched_for_as_usual():

@@ -97,6 +97,11 @@ DETECT_LONG_SIDE_PX = 2000  # markers are searched on an image at most this larg
 # markers are first looked for one halving further down, and taken from there when every one
 # found is at least this wide there (px): 14 px, the least the detector reads, is 3.5x less
 COARSE_MIN_SIDE_PX = 48.0
+# where the coarse copy's finds do not stand (one of them is narrower than that), the search
+# one halving up looks only for what the coarse copy could have missed, markers under 14
+# coarse px (28 px there, modules of 4 px at most): OpenCV's thresholding windows of 3 and
+# 13 px find those, and its 23 px window, a third of the work, adds nothing for them
+_FINE_WINDOWS_PX = (3, 13)
 _DETECT_SLACK = 1.02  # ... give or take this factor, so that it is reached by halvings
 
 SURVEY_DICTIONARIES = (
@@ -131,10 +136,20 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
-def _detector(dictionary: str, *, inverted: bool, refinement: str) -> cv2.aruco.ArucoDetector:
+def _detector(
+    dictionary: str,
+    *,
+    inverted: bool,
+    refinement: str,
+    windows_px: tuple[int, int] | None = None,
+) -> cv2.aruco.ArucoDetector:
+    """OpenCV's detector; ``windows_px``: (smallest, largest) adaptive-threshold window, in
+    OpenCV's steps of 10 px (default: its own, 3 to 23)."""
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = _REFINE[refinement]
     params.detectInvertedMarker = bool(inverted)
+    if windows_px is not None:
+        params.adaptiveThreshWinSizeMin, params.adaptiveThreshWinSizeMax = windows_px
     return cv2.aruco.ArucoDetector(dictionary_by_name(dictionary), params)
 
 
@@ -149,16 +164,26 @@ def _search_halvings(shape: tuple[int, ...]) -> int:
     return max(1, int(np.ceil(np.log2(f / _DETECT_SLACK))))
 
 
+class _Coarse(NamedTuple):
+    """The markers found one halving below the search size (see ``_coarse_search``)."""
+
+    corners: Any  # OpenCV's, in the coarse copy's pixels
+    ids: Any
+    factor: float  # coarse px -> full-image px
+    stands: bool  # every one at least COARSE_MIN_SIDE_PX wide: no smaller one can be missed
+
+
 def _coarse_search(
     det: cv2.aruco.ArucoDetector, pyr: Pyramid, require_ids: Sequence[int] | None
-) -> tuple[Any, Any, float] | None:
-    """(corners, ids, factor to full-image pixels) of the markers found one halving below
-    the search size, when every one found there is at least ``COARSE_MIN_SIDE_PX`` wide and
-    every id of ``require_ids`` is among them; else None, and the search runs as usual.
+) -> _Coarse | None:
+    """The markers found one halving below the search size; None when none is found there
+    or an id of ``require_ids`` is not among them (the search then runs as usual).
 
     A quarter of the pixels to search; the corners are refined at full resolution either
-    way. Any marker too small to be seen there is 3.5x smaller than the smallest one seen,
-    a distance ratio of 3.5 within one photo.
+    way. They stand when every one found is at least ``COARSE_MIN_SIDE_PX`` wide: any
+    marker too small to be seen there is 3.5x smaller than the smallest one seen, a distance
+    ratio of 3.5 within one photo. Else only what it could have missed is searched for one
+    halving up (see ``_FINE_WINDOWS_PX``), and its finds are kept beside those.
     """
     coarse = to_gray(pyr.level(_search_halvings(pyr.base.shape) + 1))
     if min(coarse.shape[:2]) < 2 * COARSE_MIN_SIDE_PX:
@@ -172,9 +197,34 @@ def _coarse_search(
         float(np.min(np.linalg.norm(np.roll(c.reshape(4, 2), -1, 0) - c.reshape(4, 2), axis=1)))
         for c in corners
     ]
-    if min(sides) < COARSE_MIN_SIDE_PX:
-        return None
-    return corners, ids, pyr.base.shape[1] / coarse.shape[1]
+    factor = pyr.base.shape[1] / coarse.shape[1]
+    return _Coarse(corners, ids, factor, min(sides) >= COARSE_MIN_SIDE_PX)
+
+
+def _to_full(corners: Any, ids: Any, factor: float) -> list[tuple[int, FloatArray]]:
+    """OpenCV's detections as (id, (4, 2) corners in full-image px), from an image ``factor``
+    times smaller (a px (x, y) there covers ((x + 0.5) f - 0.5, (y + 0.5) f - 0.5))."""
+    if ids is None:
+        return []
+    out = []
+    for c, i in zip(corners, ids.ravel(), strict=True):
+        pts: FloatArray = c.reshape(4, 2).astype(np.float64)
+        out.append((int(i), pts if factor == 1.0 else (pts + 0.5) * factor - 0.5))
+    return out
+
+
+def _merged(
+    fine: list[tuple[int, FloatArray]], coarse: list[tuple[int, FloatArray]]
+) -> list[tuple[int, FloatArray]]:
+    """The fine search's markers, and the coarse copy's where the fine search has none of
+    that id within half a side of it (a marker its windows do not threshold whole)."""
+    out = list(fine)
+    for i, pts in coarse:
+        centre = pts.mean(axis=0)
+        half = 0.5 * float(np.min(np.linalg.norm(np.roll(pts, -1, 0) - pts, axis=1)))
+        if not any(j == i and np.linalg.norm(q.mean(axis=0) - centre) < half for j, q in fine):
+            out.append((i, pts))
+    return out
 
 
 def _scaled(image: np.ndarray | Pyramid) -> tuple[np.ndarray, float]:
@@ -220,27 +270,31 @@ def detect_markers(
     coarse = None
     if ours and _search_halvings(full.shape) > 0:
         coarse = _coarse_search(det, pyr, require_ids)
-    if coarse is not None:
-        corners, found_ids, f = coarse
+    if coarse is not None and coarse.stands:
+        detected = _to_full(coarse.corners, coarse.ids, coarse.factor)
     else:
         # the search image is converted only here: the coarse search usually stands
         # (OpenCV's refiners need the full-resolution image to do their job)
         small, f = _scaled(pyr) if ours else (to_gray(full), 1.0)
-        corners, found_ids, _ = det.detectMarkers(small)
-    if (found_ids is None or len(found_ids) == 0) and f > 1.0:
-        small, f = to_gray(full), 1.0
-        corners, found_ids, _ = det.detectMarkers(small)
-    if found_ids is None:
+        if coarse is not None:  # only what the coarse copy could have missed, beside its finds
+            fine = _detector(
+                dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
+            )
+            corners, found_ids, _ = fine.detectMarkers(small)
+            detected = _merged(
+                _to_full(corners, found_ids, f),
+                _to_full(coarse.corners, coarse.ids, coarse.factor),
+            )
+        else:
+            corners, found_ids, _ = det.detectMarkers(small)
+            detected = _to_full(corners, found_ids, f)
+            if not detected and f > 1.0:
+                corners, found_ids, _ = det.detectMarkers(to_gray(full))
+                detected = _to_full(corners, found_ids, 1.0)
+    if not detected:
         return []
     name = display_name(dictionary)
-    found: list[tuple[int, FloatArray]] = []
-    for c, i in zip(corners, found_ids.ravel(), strict=True):
-        if ids is not None and int(i) not in ids:
-            continue
-        pts: FloatArray = c.reshape(4, 2).astype(np.float64)
-        if f != 1.0:
-            pts = (pts + 0.5) * f - 0.5
-        found.append((int(i), pts))
+    found = [(i, pts) for i, pts in detected if ids is None or i in ids]
     out: list[MarkerDetection] = []
     if ours:
         for (marker_id, pts), r in zip(
