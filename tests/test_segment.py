@@ -973,3 +973,17 @@ def test_the_tone_shift_of_an_edge_is_a_blurred_encoded_steps():
     assert _tone_shift_per_sigma(np.array([0.9]), np.array([0.3]))[0] == pytest.approx(
         _tone_shift_per_sigma(np.array([0.3]), np.array([0.9]))[0]
     )
+
+
+def test_label_counts_are_bincounts() -> None:
+    from photoruler.segment import _label_counts
+
+    rng = np.random.default_rng(4)
+    free = (rng.random((300, 400)) > 0.6).astype(np.uint8)
+    n, labels = cv2.connectedComponents(free, connectivity=4)
+    assert n > 1000
+    assert np.array_equal(_label_counts(labels, n), np.bincount(labels.ravel(), minlength=n))
+    one = np.zeros((5, 7), np.int32)  # a single region: no label but 0
+    assert np.array_equal(_label_counts(one, 1), [35])
+    wide = np.arange(70000, dtype=np.int32).reshape(280, 250)  # more labels than 16 bits
+    assert np.array_equal(_label_counts(wide, 70000), np.ones(70000, np.int64))

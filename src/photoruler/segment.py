@@ -299,13 +299,18 @@ def _gradients(
     # channels took most of this stage's time
     c = 1 if logimg.ndim == 2 else logimg.shape[2]
     h, w = logimg.shape[:2]
-    # one block for the eight planes: NumPy asks for huge pages on blocks of 4 MB and more,
+    # one block for the nine planes: NumPy asks for huge pages on blocks of 4 MB and more,
     # a working-size plane alone (3 MB) would fault in 4 kB pages, ~750 faults each
-    plane, sm, x, y, m, gx, gy, mag = np.empty((8, h, w), np.float32)
+    plane, b1, b2, x, y, m, gx, gy, mag = np.empty((9, h, w), np.float32)
     sel = np.empty((h, w), bool)
+    # the channels blurred in one pass over the interleaved image, the same numbers as plane
+    # by plane, then split into the block's first three planes (no channel extracted first)
+    if c == 1:
+        blurred = [cv2.GaussianBlur(logimg, (0, 0), 1.0, dst=plane)]
+    else:
+        blurred = list(cv2.split(cv2.GaussianBlur(logimg, (0, 0), 1.0), [plane, b1, b2]))
     for k in range(c):
-        src = logimg if c == 1 else cv2.extractChannel(logimg, k, dst=plane)
-        cv2.GaussianBlur(src, (0, 0), 1.0, dst=sm)
+        sm = blurred[k]
         if k == 0:
             cv2.Sobel(sm, cv2.CV_32F, 1, 0, dst=gx, ksize=3)
             cv2.Sobel(sm, cv2.CV_32F, 0, 1, dst=gy, ksize=3)
@@ -321,12 +326,13 @@ def _gradients(
     # the int16 copies for Canny through the spent planes, not fresh temporaries; the log of
     # 8-bit levels spans 5.6 - 1.4 (see _LOG_OFFSET), and a 3x3 Sobel is at most 4x that:
     # 16700 at x1000, no clipping needed
+    # (the blurred planes are spent)
     np.multiply(gx, 1000.0, out=plane)
-    np.multiply(gy, 1000.0, out=sm)
+    np.multiply(gy, 1000.0, out=b1)
     if not from_8bit:
         np.clip(plane, -32767, 32767, out=plane)
-        np.clip(sm, -32767, 32767, out=sm)
-    dx, dy = plane.astype(np.int16), sm.astype(np.int16)
+        np.clip(b1, -32767, 32767, out=b1)
+    dx, dy = plane.astype(np.int16), b1.astype(np.int16)
     return dx, dy, mag, gx, gy
 
 
@@ -378,10 +384,22 @@ def _regions(edges: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray
         edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (_GAP, _GAP))
     )
     band = cv2.dilate(closed, np.ones((3, 3), np.uint8))
-    # areas by bincount: connectedComponentsWithStats' bounding boxes cost 3x the labelling
     free = (band == 0).view(np.uint8)  # 1 off the band (a bool image, read as bytes)
     n_lab, labels = cv2.connectedComponents(free, connectivity=4)
-    return n_lab, labels, np.bincount(labels.ravel(), minlength=n_lab), band
+    return n_lab, labels, _label_counts(labels, n_lab), band
+
+
+def _label_counts(labels: np.ndarray, n_lab: int) -> np.ndarray:
+    """Pixels per label (int64, ``n_lab`` of them), as ``np.bincount`` counts them.
+
+    connectedComponentsWithStats' bounding boxes cost 3x the labelling, and bincount as much
+    as the labelling: OpenCV's histogram of the labels as 16-bit levels takes half that,
+    exact while every count fits float32's 24 bits.
+    """
+    if n_lab > 1 << 16 or labels.size >= 1 << 24:
+        return np.bincount(labels.ravel(), minlength=n_lab)
+    hist = cv2.calcHist([labels.astype(np.uint16)], [0], None, [n_lab], [0, n_lab])
+    return hist.ravel().astype(np.int64)
 
 
 def _penumbra_runs(
