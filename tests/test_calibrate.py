@@ -129,6 +129,20 @@ def test_calibrate_command_saves_a_profile(views, tmp_path, monkeypatch):
     assert "RMS reprojection error" in r.stdout
     assert json.loads(out.read_text())["focal_px"] == pytest.approx(FX, rel=0.02)
     assert (tmp_path / "cfg" / "cameras" / "synthcam.json").exists()
+    # the same calibration as OpenCV writes it, for OpenCV's and ROS's tools, and read back
+    yml = tmp_path / "cam.yml"
+    r = CliRunner().invoke(cli, ["calibrate", *paths, "-o", str(yml)], catch_exceptions=False)
+    assert r.exit_code == 0, r.stderr
+    fs = cv2.FileStorage(str(yml), cv2.FILE_STORAGE_READ)
+    k, d = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat()
+    assert fs.getNode("image_width").real() == W and fs.getNode("image_height").real() == H
+    assert k[0, 0] == pytest.approx(FX, rel=0.02) and d.shape == (1, 5)
+    assert d[0, 0] == pytest.approx(K1, rel=0.05)
+    fs.release()
+    back, saved = load_camera(path=yml), load_camera(path=out)
+    assert back.focal_px == saved.focal_px and back.principal_px == saved.principal_px
+    assert back.aspect == pytest.approx(saved.aspect, rel=1e-15)
+    assert back.distortion == saved.distortion and back.image_size_px == (W, H)
 
 
 def test_measuring_with_the_lens_profile_removes_distortion_error():

@@ -73,6 +73,30 @@ def camera_to_dict(cam: CameraModel, *, rms_px: float | None = None) -> dict[str
     }
 
 
+def write_opencv_file(
+    cam: CameraModel, path: str | os.PathLike[str], *, rms_px: float | None = None
+) -> None:
+    """Write a camera as OpenCV's calibration samples do (``cv::FileStorage``, YAML or XML by
+    the suffix): ``image_width``, ``image_height``, ``camera_matrix``,
+    ``distortion_coefficients`` and ``avg_reprojection_error``; OpenCV, ROS tools and
+    :func:`load_camera` read it back."""
+    import cv2
+
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    try:
+        if cam.image_size_px is not None:
+            fs.write("image_width", int(cam.image_size_px[0]))
+            fs.write("image_height", int(cam.image_size_px[1]))
+        fs.write("camera_matrix", cam.matrix)
+        fs.write("distortion_coefficients", np.asarray(cam.distortion, float).reshape(1, -1))
+        if rms_px is not None:
+            fs.write("avg_reprojection_error", float(rms_px))
+        if cam.name:
+            fs.write("camera_name", cam.name)
+    finally:
+        fs.release()
+
+
 def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraModel:
     """Read a profile written by :func:`camera_to_dict` (or an OpenCV-style K/dist JSON)."""
     try:

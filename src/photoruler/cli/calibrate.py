@@ -50,7 +50,12 @@ from ..errors import ConfigError
     help="Save the result as a named profile (use it with measure --camera NAME).",
 )
 @click.option(
-    "-o", "--output", default=None, metavar="FILE", help="Also write the profile to this JSON file."
+    "-o",
+    "--output",
+    default=None,
+    metavar="FILE",
+    help="Also write the profile to this file: JSON, or OpenCV's YAML or XML for a .yml, "
+    ".yaml or .xml name (what OpenCV's calibration samples write).",
 )
 @click.option("--force", is_flag=True, help="Replace an existing profile or file.")
 def calibrate(
@@ -81,7 +86,7 @@ def calibrate(
     from ..calibrate import calibrate_charuco
     from ..config import parse_length_mm
     from ..io import load_image
-    from ..profiles import camera_to_dict, save_profile
+    from ..profiles import camera_to_dict, save_profile, write_opencv_file
 
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", squares)
     if not m:
@@ -122,6 +127,9 @@ def calibrate(
         path = save_profile(cam, name, rms_px=res.rms_px, force=force)
         console.print(f"saved camera profile {name!r} to {path}")
     if output:
-        with open(output, "w", encoding="utf-8") as fh:
-            json.dump(camera_to_dict(cam, rms_px=res.rms_px), fh, indent=2)
+        if output.lower().endswith((".yml", ".yaml", ".xml")):
+            write_opencv_file(cam, output, rms_px=res.rms_px)
+        else:
+            with open(output, "w", encoding="utf-8") as fh:
+                json.dump(camera_to_dict(cam, rms_px=res.rms_px), fh, indent=2)
         console.print(f"wrote {output}")
