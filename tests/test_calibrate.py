@@ -129,7 +129,7 @@ def test_calibrate_command_saves_a_profile(views, tmp_path, monkeypatch):
     assert "RMS reprojection error" in r.stdout
     assert json.loads(out.read_text())["focal_px"] == pytest.approx(FX, rel=0.02)
     assert (tmp_path / "cfg" / "cameras" / "synthcam.json").exists()
-    # the same calibration as OpenCV writes it, for OpenCV's and ROS's tools, and read back
+    # the same calibration as OpenCV writes it, for OpenCV's own tools, and read back
     yml = tmp_path / "cam.yml"
     r = CliRunner().invoke(cli, ["calibrate", *paths, "-o", str(yml)], catch_exceptions=False)
     assert r.exit_code == 0, r.stderr

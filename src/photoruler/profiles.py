@@ -78,7 +78,7 @@ def write_opencv_file(
 ) -> None:
     """Write a camera as OpenCV's calibration samples do (``cv::FileStorage``, YAML or XML by
     the suffix): ``image_width``, ``image_height``, ``camera_matrix``,
-    ``distortion_coefficients`` and ``avg_reprojection_error``; OpenCV, ROS tools and
+    ``distortion_coefficients`` and ``avg_reprojection_error``; OpenCV (``cv::FileStorage``) and
     :func:`load_camera` read it back."""
     import cv2
 
