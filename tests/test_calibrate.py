@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import cv2
@@ -11,7 +12,7 @@ from click.testing import CliRunner
 
 from photoruler.calibrate import calibrate_charuco, charuco_board
 from photoruler.errors import CalibrationError
-from photoruler.profiles import fit_to_image, load_camera, save_profile
+from photoruler.profiles import fit_to_image, load_camera, save_profile, turned
 from photoruler.types import CameraModel
 
 W, H = 1280, 960
@@ -128,6 +129,7 @@ def test_calibrate_command_saves_a_profile(views, tmp_path, monkeypatch):
     assert r.exit_code == 0, r.stderr
     assert "RMS reprojection error" in r.stdout
     assert json.loads(out.read_text())["focal_px"] == pytest.approx(FX, rel=0.02)
+    assert json.loads(out.read_text())["exif_orientation"] == 1  # how its photos were held
     assert (tmp_path / "cfg" / "cameras" / "synthcam.json").exists()
     # the same calibration as OpenCV writes it, for OpenCV's own tools, and read back
     yml = tmp_path / "cam.yml"
@@ -329,3 +331,142 @@ def test_the_real_webcams_opencv_calibration_reads_and_helps(real_root):  # type
     # measured 1.44 % without and 1.16 % with (benchmarks/real_photos.py)
     assert np.median(with_cal) < np.median(without)
     assert np.median(with_cal) < 0.013
+
+
+# --- a profile for photos held otherwise, or resized ---------------------------------------
+
+
+def _turn_px(pts, size, q):  # type: ignore[no-untyped-def]
+    """Pixels of a W x H photo turned clockwise q times, as a viewer turns it: (H-1-y, x)."""
+    pts = np.asarray(pts, float)
+    w, h = size
+    for _ in range(q % 4):
+        pts = np.stack([h - 1 - pts[:, 1], pts[:, 0]], axis=1)
+        w, h = h, w
+    return pts
+
+
+@pytest.mark.parametrize("q", [1, 2, 3])
+@pytest.mark.parametrize("n_coeffs", [5, 8, 12])
+def test_a_turned_camera_sees_the_turned_photo(q, n_coeffs):
+    # off-centre principal point, fx != fy, tangential and thin-prism terms: every part turns
+    dist = (
+        -0.21,
+        0.05,
+        0.0031,
+        -0.0017,
+        0.01,
+        0.002,
+        -0.001,
+        0.0005,
+        0.0012,
+        -0.0004,
+        -0.0009,
+        0.0003,
+    )
+    cam = CameraModel(
+        focal_px=1010.0,
+        aspect=0.985,
+        principal_px=(652.3, 471.8),
+        focal_source="profile",
+        distortion=dist[:n_coeffs],
+        image_size_px=(1280, 960),
+    )
+    rng = np.random.default_rng(q)
+    ideal = rng.uniform([40, 30], [1240, 930], (200, 2))
+    shown = cam.distort(ideal)
+    t = turned(cam, q)
+    assert t.image_size_px == ((960, 1280) if q % 2 else (1280, 960))
+    got = t.distort(_turn_px(ideal, (1280, 960), q))
+    assert np.max(np.abs(got - _turn_px(shown, (1280, 960), q))) < 1e-9
+    back = t.undistort(_turn_px(shown, (1280, 960), q))
+    assert np.max(np.abs(back - _turn_px(ideal, (1280, 960), q))) < 1e-6
+    assert turned(t, 4 - q) == cam  # and back again
+
+
+def test_the_profile_fits_a_photo_held_otherwise_resized_or_refuses_it():
+    base = CameraModel(
+        focal_px=1000.0,
+        principal_px=(652.3, 471.8),
+        focal_source="profile",
+        distortion=(-0.2, 0.03, 0.002, -0.001, 0.0),
+        image_size_px=(1280, 960),
+    )
+    held1 = fit_to_image(base, (1280, 960), orientation=1)
+    assert held1 == base
+    # not saying how its photos were held: taken as held as stored; a photo shown turned by
+    # its EXIF (6: one turn clockwise, 8: three) gets the profile turned the same way
+    assert fit_to_image(base, (960, 1280), orientation=6) == turned(base, 1)
+    assert fit_to_image(base, (960, 1280), orientation=8) == turned(base, 3)
+    # ... resized as well: turned, then scaled
+    small = fit_to_image(base, (480, 640), orientation=6)
+    assert small.focal_px == pytest.approx(500.0) and small.image_size_px == (480, 640)
+    assert small.principal_px == pytest.approx(
+        ((959 - 471.8 + 0.5) / 2 - 0.5, (652.3 + 0.5) / 2 - 0.5)
+    )
+    # a profile of photos held as orientation 6: a photo held the same way takes it as it is,
+    # a photo as stored takes it turned back
+    portrait = dataclasses.replace(turned(base, 1), exif_orientation=6)
+    assert fit_to_image(portrait, (960, 1280), orientation=6) == portrait
+    back = fit_to_image(portrait, (1280, 960), orientation=1)
+    assert back.principal_px == pytest.approx(base.principal_px)
+    assert back.distortion == pytest.approx(base.distortion)
+    for size, orientation in (((960, 1280), 1), ((960, 1280), 5), ((1000, 1000), 1)):
+        with pytest.raises(CalibrationError, match="calibrated at 1280x960 px"):
+            fit_to_image(base, size, orientation=orientation)
+
+
+def test_measure_fits_the_profile_to_a_resized_photo_and_to_one_held_sideways(tmp_path):
+    from PIL import Image
+
+    import photoruler
+    from photoruler.cli import cli
+    from photoruler.profiles import camera_to_dict
+    from photoruler.synth import random_scene, render
+
+    scene = random_scene(3, "lens", image_size_px=(1280, 960))
+    img, truth = render(scene)
+    mk = truth.markers[0]
+    k = np.asarray(truth.camera.K, float)
+    cam = CameraModel(
+        focal_px=float(k[0, 0]),
+        principal_px=(float(k[0, 2]), float(k[1, 2])),
+        focal_source="profile",
+        distortion=tuple(float(v) for v in truth.camera.distortion),
+        aspect=float(k[1, 1] / k[0, 0]),
+        image_size_px=(1280, 960),
+    )
+    true_len = truth.objects[0].length_mm
+
+    def length(image) -> float:  # type: ignore[no-untyped-def]
+        m = photoruler.measure(
+            image, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
+        )
+        assert len(m.objects) == 1
+        return m.objects[0].length_mm
+
+    full = length(img)
+    assert full == pytest.approx(true_len, rel=0.005)
+    # the photo exported at half size: the profile scaled with it (read 10.5 % short when it
+    # was not)
+    half = cv2.resize(img, (640, 480), interpolation=cv2.INTER_AREA)
+    assert length(half) == pytest.approx(true_len, rel=0.02)
+    # stored as the camera took it, shown turned by its EXIF (portrait): the profile turned
+    for orientation in (6, 8):
+        path = tmp_path / f"held{orientation}.jpg"
+        exif = Image.Exif()
+        exif[274] = orientation
+        Image.fromarray(img[:, :, ::-1]).save(path, quality=97, exif=exif.tobytes())
+        assert length(path) == pytest.approx(full, rel=0.003)
+    # turned by an editor, without EXIF: no way to tell how, refused in one line
+    turned_px = tmp_path / "turned.png"
+    cv2.imwrite(str(turned_px), cv2.rotate(img, cv2.ROTATE_90_CLOCKWISE))
+    prof = tmp_path / "cam.json"
+    prof.write_text(json.dumps(camera_to_dict(cam)))
+    r = CliRunner().invoke(
+        cli,
+        ["measure", str(turned_px), "--marker-size", str(mk.size_mm), "--dict", mk.dictionary,
+         "--calibration", str(prof)],
+    )  # fmt: skip
+    assert r.exit_code == 3
+    assert "calibrated at 1280x960 px, but the photo is 960x1280 px" in r.stderr

@@ -32,6 +32,7 @@ from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .lens import fit_lens, unapplied_barrel_k1
 from .markers import detect_markers, display_name, edge_residual_px, survey, undo_edge_shrink
 from .plane import fit_plane, prior_camera
+from .profiles import fit_to_image
 from .segment import marker_edge_response, segment_objects
 from .thickness import estimate_thickness
 from .types import (
@@ -100,6 +101,8 @@ def measure_image(
         raise MarkerNotFoundError(_no_marker_message(image, opts))
     clock.lap("markers")
     camera = opts.camera if isinstance(opts.camera, CameraModel) else None
+    if camera is not None:  # scaled to a resized photo, turned to one held otherwise
+        camera = fit_to_image(camera, image.size_px, orientation=image.exif.orientation)
     lens, prior = None, None
     if camera is None and opts.fit_lens:
         prior = prior_camera(image.size_px, image.exif)

@@ -37,6 +37,14 @@ _DISTORTION_KEYS = (
 _OPENCV_SUFFIXES = (".yml", ".yaml", ".xml")
 
 
+def _orientation(value: Any, source: str) -> int | None:
+    if value is None:
+        return None
+    if not isinstance(value, int) or not 1 <= value <= 8:
+        raise CalibrationError(f"{source}: exif_orientation must be 1-8 or null, got {value!r}")
+    return value
+
+
 def _distortion(values: Any, source: str) -> tuple[float, ...]:
     """OpenCV's distortion vector, checked: a length OpenCV knows, finite numbers."""
     d = tuple(float(v) for v in values)
@@ -69,6 +77,7 @@ def camera_to_dict(cam: CameraModel, *, rms_px: float | None = None) -> dict[str
         "aspect": cam.aspect,
         "principal_px": list(cam.principal_px),
         "distortion": list(cam.distortion),
+        "exif_orientation": cam.exif_orientation,
         "rms_px": rms_px,
     }
 
@@ -125,6 +134,7 @@ def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraMod
             name=d.get("name"),
             aspect=float(d.get("aspect", 1.0)),
             image_size_px=(int(size[0]), int(size[1])) if size else None,
+            exif_orientation=_orientation(d.get("exif_orientation"), source),
         )
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise CalibrationError(
@@ -286,17 +296,101 @@ def _image_size(fs: Any) -> list[int] | None:
     return None
 
 
-def fit_to_image(cam: CameraModel, size_px: tuple[int, int]) -> CameraModel:
-    """The profile for a photo of ``size_px``: scaled for a resized photo, else refused."""
-    if cam.image_size_px is None or tuple(cam.image_size_px) == tuple(size_px):
+# EXIF orientation -> quarter turns clockwise from the photo as stored to the photo as shown
+# (the mirrored orientations 2, 4, 5 and 7 are no turn)
+_QUARTER_TURNS = {1: 0, 6: 1, 3: 2, 8: 3}
+
+
+def turned(cam: CameraModel, quarter_turns: int) -> CameraModel:
+    """The camera of its photos turned clockwise by ``quarter_turns`` x 90°, as a viewer turns
+    a photo stored with EXIF orientation 6 (one turn), 3 (two) or 8 (three).
+
+    A turn takes a pixel (x, y) of a W x H photo to (H - 1 - y, x) (pixel centres): fx and fy
+    swap, the principal point moves with the pixels, and in the distortion the radial terms
+    stay while the tangential ones turn with the axes, (p1, p2) -> (p2, -p1), as do the thin
+    prism's, (s1, s2, s3, s4) -> (-s3, -s4, s1, s2). A tilted sensor's terms (OpenCV's
+    tauX, tauY) are refused.
+    """
+    q = quarter_turns % 4
+    if q == 0:
+        return cam
+    if cam.image_size_px is None:
+        raise CalibrationError("a camera profile without its image size cannot be turned")
+    d = list(cam.distortion)
+    if len(d) == 14 and (d[12] or d[13]):
+        raise CalibrationError(
+            "a calibration with a tilted sensor (OpenCV's tauX, tauY) cannot be turned: "
+            "calibrate with photos held as this one"
+        )
+    w, h = cam.image_size_px
+    fx, fy = cam.focal_px, cam.focal_px * cam.aspect
+    cx, cy = cam.principal_px
+    for _ in range(q):
+        if len(d) >= 4:
+            d[2], d[3] = d[3], -d[2]
+        if len(d) >= 12:
+            d[8], d[9], d[10], d[11] = -d[10], -d[11], d[8], d[9]
+        fx, fy = fy, fx
+        cx, cy = h - 1 - cy, cx
+        w, h = h, w
+    return replace(
+        cam,
+        focal_px=fx,
+        aspect=fy / fx,
+        principal_px=(cx, cy),
+        image_size_px=(w, h),
+        distortion=tuple(d),
+        exif_orientation=None if cam.exif_orientation is None else _turn_orientation(cam, q),
+    )
+
+
+def _turn_orientation(cam: CameraModel, q: int) -> int | None:
+    """The EXIF orientation of photos shown turned ``q`` more quarter turns than the
+    profile's (None where that is a mirrored one)."""
+    t = _QUARTER_TURNS.get(cam.exif_orientation or 1)
+    if t is None:
+        return None
+    return {v: k for k, v in _QUARTER_TURNS.items()}[(t + q) % 4]
+
+
+def fit_to_image(
+    cam: CameraModel, size_px: tuple[int, int], *, orientation: int = 1
+) -> CameraModel:
+    """The profile for a photo of ``size_px`` shown with EXIF ``orientation``: turned where
+    the photo is held otherwise than the calibration's photos were (see :func:`turned`),
+    scaled for a resized photo, else refused.
+
+    Where the profile does not say how its photos were held (a file from OpenCV or an older
+    profile), it is taken as calibrated on photos as stored, and turned only where the
+    photo's size is its own turned.
+    """
+    if cam.image_size_px is None:
         return cam
     w0, h0 = cam.image_size_px
     w, h = size_px
-    if abs(w / w0 - h / h0) > 0.002 * max(w / w0, h / h0):
-        raise CalibrationError(
-            f"the camera profile was calibrated at {w0}x{h0} px but the photo is {w}x{h} px "
-            "(another camera, a crop or a rotation?): calibrate at this size"
+    turn = _QUARTER_TURNS.get(orientation)
+    held = None if cam.exif_orientation is None else _QUARTER_TURNS.get(cam.exif_orientation)
+    if cam.exif_orientation is not None:
+        q = None if turn is None or held is None else (turn - held) % 4
+    else:
+        q = turn if turn is not None and turn % 2 and _same_aspect((w, h), (h0, w0)) else 0
+    if q is not None and q % 2 == 1 and not _same_aspect((w, h), (h0, w0)):
+        q = None  # turned by its EXIF but not in its size: nothing fits
+    if q is None or not _same_aspect((w, h), turned(cam, q).image_size_px or (w, h)):
+        held_as = (
+            ""
+            if cam.exif_orientation is None
+            else f", its photos held as EXIF orientation {cam.exif_orientation}"
         )
+        raise CalibrationError(
+            f"the camera profile was calibrated at {w0}x{h0} px{held_as}, but the photo is "
+            f"{w}x{h} px with EXIF orientation {orientation} (another camera, a crop, or a "
+            "photo turned by an editor?): calibrate with photos like this one"
+        )
+    cam = turned(cam, q)
+    w0, h0 = cam.image_size_px or (w, h)
+    if (w0, h0) == (w, h):
+        return cam
     s = w / w0
     cx, cy = cam.principal_px
     return replace(
@@ -305,3 +399,9 @@ def fit_to_image(cam: CameraModel, size_px: tuple[int, int]) -> CameraModel:
         principal_px=((cx + 0.5) * s - 0.5, (cy + 0.5) * s - 0.5),
         image_size_px=(w, h),
     )
+
+
+def _same_aspect(a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether a photo of size ``a`` is one of size ``b`` resized (to 0.2 %)."""
+    sx, sy = a[0] / b[0], a[1] / b[1]
+    return abs(sx - sy) <= 0.002 * max(sx, sy)

@@ -247,6 +247,9 @@ class CameraModel:
     # "marker_edges" (fitted to the photo's own straight sheet or marker edges, see
     # photoruler.lens); None: no distortion
     distortion_source: str | None = None
+    # the EXIF orientation of the photos it was calibrated on (1: as stored, 6: turned 90°
+    # clockwise for display, ...); None: not known (a calibration file from elsewhere)
+    exif_orientation: int | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.focal_px) and self.focal_px > 0):

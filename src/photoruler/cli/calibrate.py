@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+from dataclasses import replace
 
 import click
 
@@ -99,9 +100,9 @@ def calibrate(
         files.extend(hits)
     if not files:
         raise ConfigError("no calibration photos matched")
-    images = [load_image(f).pixels for f in files]
+    loaded = [load_image(f) for f in files]
     res = calibrate_charuco(
-        images,
+        [img.pixels for img in loaded],
         names=[os.path.basename(f) for f in files],
         squares=(int(m.group(1)), int(m.group(2))),
         square_mm=parse_length_mm(square_size),
@@ -116,7 +117,10 @@ def calibrate(
     for v in res.views:
         t.add_row(v.name, str(v.corners), "—" if v.rms_px is None else f"{v.rms_px:.3f}", v.note)
     console.print(t)
-    cam = res.camera
+    # how the photos were held (their EXIF orientation), where all were held alike: a photo
+    # held otherwise is measured with the profile turned to it (see profiles.fit_to_image)
+    held = {img.exif.orientation for img in loaded}
+    cam = replace(res.camera, exif_orientation=held.pop() if len(held) == 1 else None)
     console.print(
         f"RMS reprojection error {res.rms_px:.3f} px over {sum(v.rms_px is not None for v in res.views)} views; "
         f"fx {cam.focal_px:.1f} px, fy {cam.focal_px * cam.aspect:.1f} px, principal point "
