@@ -25,6 +25,22 @@ def rendered(seed: int, category: str, size: tuple[int, int] | None = None):  # 
     return image, truth, scene
 
 
+def true_camera(truth, **fields):  # type: ignore[no-untyped-def]
+    """A rendered scene's exact camera as a photoruler camera profile (``fields`` override)."""
+    from photoruler.types import CameraModel
+
+    k = np.asarray(truth.camera.K, float)
+    values = dict(
+        focal_px=float(k[0, 0]),
+        principal_px=(float(k[0, 2]), float(k[1, 2])),
+        focal_source="profile",
+        distortion=tuple(float(v) for v in truth.camera.distortion),
+        aspect=float(k[1, 1] / k[0, 0]),
+    )
+    values.update(fields)
+    return CameraModel(**values)
+
+
 def measured_as_phone(seed: int, category: str):  # type: ignore[no-untyped-def]
     """(truth, measurement) of a seeded scene measured as a phone photo is: with the 35 mm
     equivalent focal length in its EXIF, against its reference marker."""

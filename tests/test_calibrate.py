@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from conftest import true_camera
 from photoruler.calibrate import calibrate_charuco, charuco_board
 from photoruler.errors import CalibrationError
 from photoruler.profiles import fit_to_image, load_camera, save_profile, turned
@@ -154,14 +155,7 @@ def test_measuring_with_the_lens_profile_removes_distortion_error():
     scene = random_scene(3, "lens", image_size_px=(1280, 960))
     img, truth = render(scene)
     mk = truth.markers[0]
-    k = np.asarray(truth.camera.K)
-    cam = CameraModel(
-        focal_px=float(k[0, 0]),
-        principal_px=(float(k[0, 2]), float(k[1, 2])),
-        focal_source="profile",
-        distortion=tuple(truth.camera.distortion),
-        aspect=float(k[1, 1] / k[0, 0]),
-    )
+    cam = true_camera(truth)
     plain = photoruler.measure(
         img, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, fit_lens=False
     )
@@ -427,15 +421,7 @@ def test_measure_fits_the_profile_to_a_resized_photo_and_to_one_held_sideways(tm
     scene = random_scene(3, "lens", image_size_px=(1280, 960))
     img, truth = render(scene)
     mk = truth.markers[0]
-    k = np.asarray(truth.camera.K, float)
-    cam = CameraModel(
-        focal_px=float(k[0, 0]),
-        principal_px=(float(k[0, 2]), float(k[1, 2])),
-        focal_source="profile",
-        distortion=tuple(float(v) for v in truth.camera.distortion),
-        aspect=float(k[1, 1] / k[0, 0]),
-        image_size_px=(1280, 960),
-    )
+    cam = true_camera(truth, image_size_px=(1280, 960))
     true_len = truth.objects[0].length_mm
 
     def length(image) -> float:  # type: ignore[no-untyped-def]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import photoruler
-from conftest import match, rendered
+from conftest import match, rendered, true_camera
 from conftest import measured_as_phone as _measured
 from photoruler import segment as seg
 from photoruler.report.annotate import object_label
@@ -629,18 +629,9 @@ def test_a_blob_of_jpeg_ringing_on_the_coarse_outline_does_not_widen_the_object(
     put points 4 px onto the paper, and the 17.0 mm wide object read 18.6 mm (+9 %). Now
     profiles of little contrast are filled from their neighbours and a second pass runs along
     the refined outline's own normals."""
-    from photoruler.types import CameraModel
 
     img, truth, scene = rendered(1012, "lens")
-    k = np.asarray(truth.camera.K, float)
-    camera = CameraModel(
-        focal_px=float(k[0, 0]),
-        principal_px=(float(k[0, 2]), float(k[1, 2])),
-        focal_source="profile",
-        distortion=tuple(float(v) for v in truth.camera.distortion),
-        name="synthetic",
-        aspect=float(k[1, 1] / k[0, 0]),
-    )
+    camera = true_camera(truth, name="synthetic")
     mk = scene.markers[0]
     m = photoruler.measure(
         LoadedImage(pixels=img, exif=phone_exif(scene.camera)),
