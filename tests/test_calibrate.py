@@ -148,6 +148,33 @@ def test_calibrate_command_saves_a_profile(views, tmp_path, monkeypatch):
     assert back.distortion == saved.distortion and back.image_size_px == (W, H)
 
 
+def test_calibration_photos_may_be_held_either_way(views, tmp_path):
+    """A phone held upright stores the sensor's landscape pixels and an EXIF orientation
+    that turns them for display: such photos mixed with landscape ones calibrate as if all
+    were landscape (they were refused as photos of other sizes), and the profile says so."""
+    from PIL import Image
+
+    from photoruler.cli import cli
+
+    paths = []
+    for i, v in enumerate(views[:10]):
+        p = tmp_path / f"view{i:02d}.jpg"
+        exif = Image.Exif()
+        exif[274] = (1, 6, 8, 3)[i % 4]  # as stored, turned either way for display, upside down
+        Image.fromarray(v[:, :, ::-1] if v.ndim == 3 else v).save(
+            p, quality=97, exif=exif.tobytes()
+        )
+        paths.append(str(p))
+    out = tmp_path / "cam.json"
+    r = CliRunner().invoke(cli, ["calibrate", *paths, "-o", str(out)], catch_exceptions=False)
+    assert r.exit_code == 0, r.stderr
+    cam = load_camera(path=out)
+    assert cam.image_size_px == (W, H) and cam.exif_orientation == 1
+    assert cam.focal_px == pytest.approx(FX, rel=0.01)
+    assert cam.distortion[0] == pytest.approx(K1, rel=0.02)
+    assert cam.principal_px == pytest.approx((W / 2 - 0.5, H / 2 - 0.5), abs=3.0)
+
+
 def test_measuring_with_the_lens_profile_removes_distortion_error():
     import photoruler
     from photoruler.synth import random_scene, render

@@ -157,6 +157,25 @@ _ORIENT: dict[int, Callable[[np.ndarray], np.ndarray]] = {
 }
 
 
+# EXIF orientation -> what turns a photo as shown back to the photo as stored (the turns only)
+_UNTURN: dict[int, int] = {
+    6: cv2.ROTATE_90_COUNTERCLOCKWISE,
+    3: cv2.ROTATE_180,
+    8: cv2.ROTATE_90_CLOCKWISE,
+}
+
+
+def stored_pixels(image: LoadedImage) -> ImageArray | None:
+    """The photo's pixels as its camera stored them, before its EXIF orientation turned them
+    for display; None for a mirrored orientation (2, 4, 5, 7), which no camera writes."""
+    o = image.exif.orientation
+    if o == 1:
+        return image.pixels
+    if o not in _UNTURN:
+        return None
+    return np.ascontiguousarray(cv2.rotate(image.pixels, _UNTURN[o]))
+
+
 # libjpeg's warnings that leave every pixel decoded: an unknown JFIF revision or Adobe colour
 # transform code, and a few stray bytes before a marker (some cameras write them; damaged
 # data read as valid codes leaves hundreds)

@@ -86,7 +86,7 @@ def calibrate(
 
     from ..calibrate import calibrate_charuco
     from ..config import parse_length_mm
-    from ..io import load_image
+    from ..io import load_image, stored_pixels
     from ..profiles import camera_to_dict, save_profile, write_opencv_file
 
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", squares)
@@ -101,8 +101,17 @@ def calibrate(
     if not files:
         raise ConfigError("no calibration photos matched")
     loaded = [load_image(f) for f in files]
+    # calibrated on the photos as the camera stored them, so that they may have been held
+    # either way (a portrait photo is stored as the sensor saw it and turned for display by
+    # its EXIF): the profile is then of photos held as stored (EXIF orientation 1), and a
+    # photo measured with it is turned to its own holding (see profiles.fit_to_image)
+    stored = [stored_pixels(img) for img in loaded]
+    if all(px is not None for px in stored):
+        images, held = [px for px in stored if px is not None], {1}
+    else:  # a mirrored orientation: the photos as shown, held alike or not known
+        images, held = [img.pixels for img in loaded], {img.exif.orientation for img in loaded}
     res = calibrate_charuco(
-        [img.pixels for img in loaded],
+        images,
         names=[os.path.basename(f) for f in files],
         squares=(int(m.group(1)), int(m.group(2))),
         square_mm=parse_length_mm(square_size),
@@ -117,9 +126,6 @@ def calibrate(
     for v in res.views:
         t.add_row(v.name, str(v.corners), "—" if v.rms_px is None else f"{v.rms_px:.3f}", v.note)
     console.print(t)
-    # how the photos were held (their EXIF orientation), where all were held alike: a photo
-    # held otherwise is measured with the profile turned to it (see profiles.fit_to_image)
-    held = {img.exif.orientation for img in loaded}
     cam = replace(res.camera, exif_orientation=held.pop() if len(held) == 1 else None)
     console.print(
         f"RMS reprojection error {res.rms_px:.3f} px over {sum(v.rms_px is not None for v in res.views)} views; "
