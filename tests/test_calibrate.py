@@ -432,6 +432,8 @@ def test_the_profile_fits_a_photo_held_otherwise_resized_or_refuses_it():
     back = fit_to_image(portrait, (1280, 960), orientation=1)
     assert back.principal_px == pytest.approx(base.principal_px)
     assert back.distortion == pytest.approx(base.distortion)
+    mirrored = dataclasses.replace(base, exif_orientation=2)  # held as its own photos were
+    assert fit_to_image(mirrored, (640, 480), orientation=2).focal_px == pytest.approx(500.0)
     for size, orientation in (((960, 1280), 1), ((960, 1280), 5), ((1000, 1000), 1)):
         with pytest.raises(CalibrationError, match="calibrated at 1280x960 px"):
             fit_to_image(base, size, orientation=orientation)

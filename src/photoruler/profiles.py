@@ -370,7 +370,9 @@ def fit_to_image(
     w, h = size_px
     turn = _QUARTER_TURNS.get(orientation)
     held = None if cam.exif_orientation is None else _QUARTER_TURNS.get(cam.exif_orientation)
-    if cam.exif_orientation is not None:
+    if cam.exif_orientation == orientation:
+        q: int | None = 0  # held as its photos were (a mirrored orientation too)
+    elif cam.exif_orientation is not None:
         q = None if turn is None or held is None else (turn - held) % 4
     else:
         q = turn if turn is not None and turn % 2 and _same_aspect((w, h), (h0, w0)) else 0
