@@ -161,6 +161,7 @@ def test_calibration_photos_may_be_held_either_way(views, tmp_path):
         p = tmp_path / f"view{i:02d}.jpg"
         exif = Image.Exif()
         exif[274] = (1, 6, 8, 3)[i % 4]  # as stored, turned either way for display, upside down
+        exif[271], exif[272] = "Google", "Pixel 7"  # make, model
         Image.fromarray(v[:, :, ::-1] if v.ndim == 3 else v).save(
             p, quality=97, exif=exif.tobytes()
         )
@@ -170,6 +171,7 @@ def test_calibration_photos_may_be_held_either_way(views, tmp_path):
     assert r.exit_code == 0, r.stderr
     cam = load_camera(path=out)
     assert cam.image_size_px == (W, H) and cam.exif_orientation == 1
+    assert cam.exif_camera == "Google Pixel 7"
     assert cam.focal_px == pytest.approx(FX, rel=0.01)
     assert cam.distortion[0] == pytest.approx(K1, rel=0.02)
     assert cam.principal_px == pytest.approx((W / 2 - 0.5, H / 2 - 0.5), abs=3.0)
@@ -485,3 +487,34 @@ def test_measure_fits_the_profile_to_a_resized_photo_and_to_one_held_sideways(tm
     )  # fmt: skip
     assert r.exit_code == 3
     assert "calibrated at 1280x960 px, but the photo is 960x1280 px" in r.stderr
+
+
+def test_a_photo_from_another_camera_than_the_profiles_is_warned_of():
+    import photoruler
+    from photoruler.profiles import exif_camera
+    from photoruler.synth import random_scene, render
+    from photoruler.types import ExifInfo, LoadedImage
+
+    assert exif_camera(ExifInfo(make="Apple", model="iPhone 11")) == "Apple iPhone 11"
+    assert exif_camera(ExifInfo(make="NIKON", model="NIKON D750")) == "NIKON D750"
+    assert exif_camera(ExifInfo()) is None
+    scene = random_scene(3, "lens", image_size_px=(1280, 960))
+    img, truth = render(scene)
+    mk = truth.markers[0]
+    cam = true_camera(truth, name="pixel7", exif_camera="Google Pixel 7")
+
+    def warnings(**exif):  # type: ignore[no-untyped-def]
+        photo = LoadedImage(pixels=img, exif=ExifInfo(**exif))
+        m = photoruler.measure(
+            photo, marker_size_mm=mk.size_mm, dictionary=mk.dictionary, camera=cam
+        )
+        return [w for w in m.warnings if "calibrated on photos from" in w]
+
+    other = warnings(make="Apple", model="iPhone 11")
+    assert other == [
+        "camera profile 'pixel7' was calibrated on photos from: Google Pixel 7; this photo's "
+        "EXIF says: Apple iPhone 11; its focal length and distortion may not fit (pass that "
+        "camera's profile, or calibrate it)"
+    ]
+    assert warnings(make="Google", model="Pixel 7") == []
+    assert warnings() == []  # a photo whose EXIF names no camera: nothing to compare

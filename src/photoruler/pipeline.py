@@ -32,7 +32,7 @@ from .layouts import MAT_FREE_AREA_MM, find_layout, get_layout
 from .lens import fit_lens, unapplied_barrel_k1
 from .markers import detect_markers, display_name, edge_residual_px, survey, undo_edge_shrink
 from .plane import fit_plane, prior_camera
-from .profiles import fit_to_image
+from .profiles import fit_to_image, other_camera_warning
 from .segment import marker_edge_response, segment_objects
 from .thickness import estimate_thickness
 from .types import (
@@ -101,8 +101,10 @@ def measure_image(
         raise MarkerNotFoundError(_no_marker_message(image, opts))
     clock.lap("markers")
     camera = opts.camera if isinstance(opts.camera, CameraModel) else None
+    other_camera = None
     if camera is not None:  # scaled to a resized photo, turned to one held otherwise
         camera = fit_to_image(camera, image.size_px, orientation=image.exif.orientation)
+        other_camera = other_camera_warning(camera, image.exif)
     lens, prior = None, None
     if camera is None and opts.fit_lens:
         prior = prior_camera(image.size_px, image.exif)
@@ -211,6 +213,8 @@ def measure_image(
         lens_bias_mm=lens_bias_mm,
     )
     clock.lap("judge")
+    if other_camera is not None:
+        warnings.insert(0, other_camera)
     if lens is not None and lens.significant:
         warnings.insert(0, _lens_warning(lens, rel))
     elif lens is not None and lens_bias_mm is not None:

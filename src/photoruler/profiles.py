@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .errors import CalibrationError, ConfigError
-from .types import CameraModel
+from .types import CameraModel, ExifInfo
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 # the lengths of OpenCV's distortion vectors: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]])
@@ -78,6 +78,7 @@ def camera_to_dict(cam: CameraModel, *, rms_px: float | None = None) -> dict[str
         "principal_px": list(cam.principal_px),
         "distortion": list(cam.distortion),
         "exif_orientation": cam.exif_orientation,
+        "exif_camera": cam.exif_camera,
         "rms_px": rms_px,
     }
 
@@ -135,6 +136,7 @@ def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraMod
             aspect=float(d.get("aspect", 1.0)),
             image_size_px=(int(size[0]), int(size[1])) if size else None,
             exif_orientation=_orientation(d.get("exif_orientation"), source),
+            exif_camera=str(d["exif_camera"]) if d.get("exif_camera") else None,
         )
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise CalibrationError(
@@ -294,6 +296,30 @@ def _image_size(fs: Any) -> list[int] | None:
             if v is not None and v.size == 2:
                 return [int(v[0]), int(v[1])]
     return None
+
+
+def exif_camera(exif: ExifInfo) -> str | None:
+    """ "Make Model" as a photo's EXIF names its camera (the make once, where the model
+    repeats it, as many phones write it); None where it names none."""
+    make, model = (exif.make or "").strip(), (exif.model or "").strip()
+    if make and model.lower().startswith(make.lower()):
+        make = ""
+    name = " ".join(v for v in (make, model) if v)
+    return name or None
+
+
+def other_camera_warning(cam: CameraModel, exif: ExifInfo) -> str | None:
+    """A warning where the photo's EXIF names another camera than the profile's photos did
+    (a profile fits one camera and lens: another's focal length and distortion differ)."""
+    seen = exif_camera(exif)
+    if cam.exif_camera is None or seen is None or seen.lower() == cam.exif_camera.lower():
+        return None
+    profile = f"camera profile {cam.name!r}" if cam.name else "the camera profile"
+    return (
+        f"{profile} was calibrated on photos from: {cam.exif_camera}; this photo's EXIF "
+        f"says: {seen}; its focal length and distortion may not fit (pass that camera's "
+        "profile, or calibrate it)"
+    )
 
 
 # EXIF orientation -> quarter turns clockwise from the photo as stored to the photo as shown

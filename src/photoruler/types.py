@@ -250,6 +250,8 @@ class CameraModel:
     # the EXIF orientation of the photos it was calibrated on (1: as stored, 6: turned 90°
     # clockwise for display, ...); None: not known (a calibration file from elsewhere)
     exif_orientation: int | None = None
+    # the camera its photos' EXIF named ("Make Model"), where they named one; None: not known
+    exif_camera: str | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.focal_px) and self.focal_px > 0):

@@ -87,7 +87,7 @@ def calibrate(
     from ..calibrate import calibrate_charuco
     from ..config import parse_length_mm
     from ..io import load_image, stored_pixels
-    from ..profiles import camera_to_dict, save_profile, write_opencv_file
+    from ..profiles import camera_to_dict, exif_camera, save_profile, write_opencv_file
 
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", squares)
     if not m:
@@ -126,7 +126,14 @@ def calibrate(
     for v in res.views:
         t.add_row(v.name, str(v.corners), "—" if v.rms_px is None else f"{v.rms_px:.3f}", v.note)
     console.print(t)
-    cam = replace(res.camera, exif_orientation=held.pop() if len(held) == 1 else None)
+    # the camera the photos' EXIF names, where all name the same: a photo from another
+    # camera measured with this profile is warned of
+    named = {exif_camera(img.exif) for img in loaded}
+    cam = replace(
+        res.camera,
+        exif_orientation=held.pop() if len(held) == 1 else None,
+        exif_camera=named.pop() if len(named) == 1 else None,
+    )
     console.print(
         f"RMS reprojection error {res.rms_px:.3f} px over {sum(v.rms_px is not None for v in res.views)} views; "
         f"fx {cam.focal_px:.1f} px, fy {cam.focal_px * cam.aspect:.1f} px, principal point "
