@@ -172,6 +172,13 @@ def test_calibration_photos_may_be_held_either_way(views, tmp_path):
     cam = load_camera(path=out)
     assert cam.image_size_px == (W, H) and cam.exif_orientation == 1
     assert cam.exif_camera == "Google Pixel 7"
+    # the same kept in OpenCV's format, beside what OpenCV reads
+    yml = tmp_path / "cam.yml"
+    r = CliRunner().invoke(cli, ["calibrate", *paths, "-o", str(yml)], catch_exceptions=False)
+    assert r.exit_code == 0, r.stderr
+    again = load_camera(path=yml)
+    assert (again.exif_orientation, again.exif_camera) == (1, "Google Pixel 7")
+    assert again.focal_px == cam.focal_px and again.distortion == cam.distortion
     assert cam.focal_px == pytest.approx(FX, rel=0.01)
     assert cam.distortion[0] == pytest.approx(K1, rel=0.02)
     assert cam.principal_px == pytest.approx((W / 2 - 0.5, H / 2 - 0.5), abs=3.0)

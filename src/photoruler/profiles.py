@@ -103,6 +103,11 @@ def write_opencv_file(
             fs.write("avg_reprojection_error", float(rms_px))
         if cam.name:
             fs.write("camera_name", cam.name)
+        # photoruler's own (other readers skip them): how its photos were held, what camera
+        if cam.exif_orientation is not None:
+            fs.write("exif_orientation", int(cam.exif_orientation))
+        if cam.exif_camera:
+            fs.write("exif_camera", cam.exif_camera)
     finally:
         fs.release()
 
@@ -124,6 +129,8 @@ def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraMod
                 name=d.get("name"),
                 aspect=float(k[1][1]) / float(k[0][0]),
                 image_size_px=(int(size[0]), int(size[1])) if size else None,
+                exif_orientation=_orientation(d.get("exif_orientation"), source),
+                exif_camera=str(d["exif_camera"]) if d.get("exif_camera") else None,
             )
         size = d.get("image_size_px")
         return CameraModel(
@@ -245,13 +252,17 @@ def camera_from_opencv_file(
             )
         dist = _first_matrix(fs, _DISTORTION_KEYS)
         size = _image_size(fs)
-        name = fs.getNode("camera_name")
+        name, held, seen = (
+            fs.getNode(key) for key in ("camera_name", "exif_orientation", "exif_camera")
+        )
         return camera_from_dict(
             {
                 "camera_matrix": k.tolist(),
                 "dist_coeffs": [] if dist is None else dist.ravel().tolist(),
                 "image_size_px": size,
                 "name": name.string() if name.isString() and name.string() else None,
+                "exif_orientation": int(held.real()) if held.isInt() else None,
+                "exif_camera": seen.string() if seen.isString() else None,
             },
             source=label,
         )
