@@ -1,8 +1,9 @@
 """Camera profiles: named calibrations saved as JSON in the user's config directory.
 
-A profile holds the camera matrix and distortion at the image size it was calibrated at; a
-photo of another size with the same aspect ratio (a resized export) scales the matrix, any
-other size is refused. A calibration file may also be one written by OpenCV's
+A profile holds the camera matrix and distortion at the image size it was calibrated at, how
+its photos were held (their EXIF orientation) and the camera their EXIF named. Each photo
+measured with it gets it fitted (:func:`fit_to_image`): turned for a photo held otherwise,
+scaled for a resized one, refused for any other. A calibration file may also be one written by OpenCV's
 ``cv::FileStorage`` (YAML or XML: ``camera_matrix`` and ``distortion_coefficients``, as
 OpenCV's calibration samples write them) or a ROS ``camera_info`` YAML; its distortion is
 OpenCV's, with 4, 5, 8, 12 or 14 coefficients.
