@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import photoruler
 from photoruler.synth import CATEGORIES, phone_exif, random_scene, render, square_to_pixels
-from photoruler.types import CameraModel, LoadedImage
+from photoruler.types import CameraModel, ExifInfo, LoadedImage
 from thesis_method import thesis_measure_objects
 
 
@@ -93,6 +93,25 @@ def _visible_center_px(camera, t):  # type: ignore[no-untyped-def]
         px = _camera_model(camera).distort(px)
     px = px.reshape(2)
     return float(px[0]), float(px[1])
+
+
+def _half_size(photo):  # type: ignore[no-untyped-def]
+    """The photo exported at half size (its EXIF kept)."""
+    px = photo.pixels if isinstance(photo, LoadedImage) else photo
+    h, w = px.shape[:2]
+    half = cv2.resize(px, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    return replace(photo, pixels=half) if isinstance(photo, LoadedImage) else half
+
+
+def _held_upright(photo):  # type: ignore[no-untyped-def]
+    """The photo as a phone held upright shows it: the same pixels turned 90° clockwise for
+    display by EXIF orientation 6 (pixel (x, y) of the stored photo at (H - 1 - y, x))."""
+    px = photo.pixels if isinstance(photo, LoadedImage) else photo
+    exif = photo.exif if isinstance(photo, LoadedImage) else ExifInfo()
+    return LoadedImage(
+        pixels=np.ascontiguousarray(cv2.rotate(px, cv2.ROTATE_90_CLOCKWISE)),
+        exif=replace(exif, orientation=6),
+    )
 
 
 def _match(truth_objs, reported, kind, camera=None):  # type: ignore[no-untyped-def]
@@ -250,6 +269,7 @@ def run(
     ]
     for cat in categories:
         pr, th, pr_h, pr_n = Tally(), Tally(), Tally(), Tally()
+        pr_half, pr_turn = Tally(), Tally()  # lens: the profile fitted to other photos
         for seed in range(n_images):
             kwargs = {"image_size_px": size} if size else {}
             scene = random_scene(first_seed + seed, cat, **kwargs)
@@ -285,6 +305,21 @@ def run(
                     t0 = time.perf_counter()
                     got = _reported(_measure(photo, mk, **extra, **base))
                     _score(tally, truth, got, time.perf_counter() - t0)
+                # the profile as a calibration gives it (at the photo's size), fitted to the
+                # photo exported at half size, and to the photo held upright (stored as the
+                # sensor saw it, shown turned by EXIF orientation 6)
+                h_px, w_px = img.shape[:2]
+                sized = replace(cam, image_size_px=(w_px, h_px))
+                for tally, shown, back in (
+                    (pr_half, _half_size(photo), lambda c: ((c[0] + 0.5) * 2 - 0.5, (c[1] + 0.5) * 2 - 0.5)),
+                    (pr_turn, _held_upright(photo), lambda c, h=h_px: (c[1], h - 1 - c[0])),
+                ):  # fmt: skip
+                    t0 = time.perf_counter()
+                    got = [
+                        (r[0], r[1], back(r[2]), r[3])
+                        for r in _reported(_measure(shown, mk, camera=sized, **base))
+                    ]
+                    _score(tally, truth, got, time.perf_counter() - t0)
             if cat == "thick":  # a refused photo scores as nothing found, as above
                 # give each reported object the height of the truth object it lies on
                 heights = {
@@ -317,6 +352,8 @@ def run(
         if cat == "lens":
             rows.append(pr_n.row(cat + " (--no-lens-fit)", "photoruler"))
             rows.append(pr_h.row(cat + " (--camera profile)", "photoruler"))
+            rows.append(pr_half.row(cat + " (--camera profile, photo at half size)", "photoruler"))
+            rows.append(pr_turn.row(cat + " (--camera profile, held upright)", "photoruler"))
         rows.append(th.row(cat, "thesis"))
         for r in rows:
             print(r, flush=True)
