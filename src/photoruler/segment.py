@@ -60,6 +60,7 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from statistics import NormalDist
 
 import cv2
 import numpy as np
@@ -255,6 +256,7 @@ _EDGE_SHIFT_CORNER = 0.15  # marker_edge_response's shift leaves out this much o
 # at each corner (where the outline rounds the corner)
 _TONE_GAMMA = 2.2  # the tone curve refine_outline's tone correction scales contrast by
 _TONE_MAX_WIDTH_RATIO = 2.0  # ... and an outline's edge width to the marker's, at most
+_INV_NORMAL_CDF = np.frompyfunc(NormalDist().inv_cdf, 1, 1)
 _EDGE_WIDTH_MARKERS = 4  # marker_edge_width_px measures at most this many markers,
 _EDGE_WIDTH_POINTS = 256  # at this many points at most each
 
@@ -2310,15 +2312,14 @@ def _tone_shift_per_sigma(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """How far (in sigmas of the light's blur) an edge between encoded levels ``lo`` and
     ``hi`` (0-1) reads towards its dark side, under a tone curve of gamma ``_TONE_GAMMA``:
     the encoded halfway level's light, as a fraction of the step, through the inverse
-    normal CDF."""
-    from scipy.special import ndtri
-
+    normal CDF (the standard library's: SciPy's ``special`` would cost a single photo
+    0.2 s of import)."""
     a = np.clip(np.minimum(lo, hi), 1e-3, 1.0)
     b = np.clip(np.maximum(lo, hi), 1e-3, 1.0)
     la, lb = a**_TONE_GAMMA, b**_TONE_GAMMA
     mid = ((a + b) / 2.0) ** _TONE_GAMMA
     t = np.clip((mid - la) / np.maximum(lb - la, 1e-9), 1e-4, 0.5)
-    return np.asarray(-ndtri(t))
+    return -np.asarray(_INV_NORMAL_CDF(t), dtype=float)
 
 
 def _tone_shift_px(
