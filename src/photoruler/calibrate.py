@@ -7,14 +7,17 @@ The distortion model is OpenCV's (k1, k2, p1, p2, k3).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import cv2
 import numpy as np
 
 from .errors import CalibrationError, ConfigError
+from .io import stored_pixels
 from .layouts import dictionary_by_name
-from .types import CameraModel
+from .profiles import exif_camera
+from .types import CameraModel, LoadedImage
 
 MIN_VIEWS = 4
 MIN_CORNERS = 8
@@ -50,6 +53,28 @@ def charuco_board(
     return cv2.aruco.CharucoBoard(
         squares, float(square_mm), float(marker_mm), dictionary_by_name(dictionary)
     )
+
+
+def calibrate_photos(photos: Sequence[LoadedImage], **options: Any) -> CalibrationResult:
+    """:func:`calibrate_charuco` on loaded photos, each as its camera stored it (its EXIF
+    turn undone), so that they may have been held either way: the profile is then of photos
+    as stored (``exif_orientation`` 1; with a mirrored orientation among them, of the photos
+    as shown, their orientation where all share one), with the camera their EXIF names where
+    all name the same (``exif_camera``). A photo measured with it gets it fitted to its own
+    holding (see ``profiles.fit_to_image``)."""
+    stored = [stored_pixels(p) for p in photos]
+    if all(px is not None for px in stored):
+        images, held = [px for px in stored if px is not None], {1}
+    else:
+        images, held = [p.pixels for p in photos], {p.exif.orientation for p in photos}
+    named = {exif_camera(p.exif) for p in photos}
+    res = calibrate_charuco(images, **options)
+    cam = replace(
+        res.camera,
+        exif_orientation=held.pop() if len(held) == 1 else None,
+        exif_camera=named.pop() if len(named) == 1 else None,
+    )
+    return replace(res, camera=cam)
 
 
 def calibrate_charuco(

@@ -20,7 +20,7 @@ import numpy as np
 
 from .config import DEFAULT_MAX_PIXELS
 from .errors import ImageReadError
-from .types import ExifInfo, ImageArray, LoadedImage
+from .types import EXIF_QUARTER_TURNS, ExifInfo, ImageArray, LoadedImage
 
 _EXIF_IFD = 0x8769
 _TAG_ORIENTATION = 274
@@ -157,23 +157,15 @@ _ORIENT: dict[int, Callable[[np.ndarray], np.ndarray]] = {
 }
 
 
-# EXIF orientation -> what turns a photo as shown back to the photo as stored (the turns only)
-_UNTURN: dict[int, int] = {
-    6: cv2.ROTATE_90_COUNTERCLOCKWISE,
-    3: cv2.ROTATE_180,
-    8: cv2.ROTATE_90_CLOCKWISE,
-}
-
-
 def stored_pixels(image: LoadedImage) -> ImageArray | None:
     """The photo's pixels as its camera stored them, before its EXIF orientation turned them
     for display; None for a mirrored orientation (2, 4, 5, 7), which no camera writes."""
-    o = image.exif.orientation
-    if o == 1:
-        return image.pixels
-    if o not in _UNTURN:
+    turns = EXIF_QUARTER_TURNS.get(image.exif.orientation)
+    if turns is None:
         return None
-    return np.ascontiguousarray(cv2.rotate(image.pixels, _UNTURN[o]))
+    if turns == 0:
+        return image.pixels
+    return np.ascontiguousarray(np.rot90(image.pixels, turns))  # counter-clockwise, back
 
 
 # libjpeg's warnings that leave every pixel decoded: an unknown JFIF revision or Adobe colour

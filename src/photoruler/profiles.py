@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import CalibrationError, ConfigError
-from .types import CameraModel, ExifInfo
+from .types import EXIF_QUARTER_TURNS, CameraModel, ExifInfo
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 # the lengths of OpenCV's distortion vectors: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]])
@@ -334,11 +334,6 @@ def other_camera_warning(cam: CameraModel, exif: ExifInfo) -> str | None:
     )
 
 
-# EXIF orientation -> quarter turns clockwise from the photo as stored to the photo as shown
-# (the mirrored orientations 2, 4, 5 and 7 are no turn)
-_QUARTER_TURNS = {1: 0, 6: 1, 3: 2, 8: 3}
-
-
 def turned(cam: CameraModel, quarter_turns: int) -> CameraModel:
     """The camera of its photos turned clockwise by ``quarter_turns`` x 90°, as a viewer turns
     a photo stored with EXIF orientation 6 (one turn), 3 (two) or 8 (three).
@@ -385,10 +380,10 @@ def turned(cam: CameraModel, quarter_turns: int) -> CameraModel:
 def _turn_orientation(cam: CameraModel, q: int) -> int | None:
     """The EXIF orientation of photos shown turned ``q`` more quarter turns than the
     profile's (None where that is a mirrored one)."""
-    t = _QUARTER_TURNS.get(cam.exif_orientation or 1)
+    t = EXIF_QUARTER_TURNS.get(cam.exif_orientation or 1)
     if t is None:
         return None
-    return {v: k for k, v in _QUARTER_TURNS.items()}[(t + q) % 4]
+    return {v: k for k, v in EXIF_QUARTER_TURNS.items()}[(t + q) % 4]
 
 
 def fit_to_image(
@@ -406,8 +401,8 @@ def fit_to_image(
         return cam
     w0, h0 = cam.image_size_px
     w, h = size_px
-    turn = _QUARTER_TURNS.get(orientation)
-    held = None if cam.exif_orientation is None else _QUARTER_TURNS.get(cam.exif_orientation)
+    turn = EXIF_QUARTER_TURNS.get(orientation)
+    held = None if cam.exif_orientation is None else EXIF_QUARTER_TURNS.get(cam.exif_orientation)
     if cam.exif_orientation == orientation:
         q: int | None = 0  # held as its photos were (a mirrored orientation too)
     elif cam.exif_orientation is not None:

@@ -81,6 +81,11 @@ def apply_homography(h: FloatArray, points: FloatArray) -> FloatArray:
     return out
 
 
+# EXIF orientation -> quarter turns clockwise from the photo as stored to the photo as shown
+# (the mirrored orientations 2, 4, 5 and 7 are no turn; no camera writes them)
+EXIF_QUARTER_TURNS: dict[int, int] = {1: 0, 6: 1, 3: 2, 8: 3}
+
+
 @dataclass(frozen=True, slots=True)
 class ExifInfo:
     """What the photo's EXIF says about its camera (all optional)."""

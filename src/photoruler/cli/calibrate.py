@@ -5,7 +5,6 @@ from __future__ import annotations
 import glob
 import os
 import re
-from dataclasses import replace
 
 import click
 
@@ -84,10 +83,10 @@ def calibrate(
     from rich.console import Console
     from rich.table import Table
 
-    from ..calibrate import calibrate_charuco
+    from ..calibrate import calibrate_photos
     from ..config import parse_length_mm
-    from ..io import load_image, stored_pixels
-    from ..profiles import camera_to_dict, exif_camera, save_profile, write_opencv_file
+    from ..io import load_image
+    from ..profiles import camera_to_dict, save_profile, write_opencv_file
 
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", squares)
     if not m:
@@ -100,18 +99,8 @@ def calibrate(
         files.extend(hits)
     if not files:
         raise ConfigError("no calibration photos matched")
-    loaded = [load_image(f) for f in files]
-    # calibrated on the photos as the camera stored them, so that they may have been held
-    # either way (a portrait photo is stored as the sensor saw it and turned for display by
-    # its EXIF): the profile is then of photos held as stored (EXIF orientation 1), and a
-    # photo measured with it is turned to its own holding (see profiles.fit_to_image)
-    stored = [stored_pixels(img) for img in loaded]
-    if all(px is not None for px in stored):
-        images, held = [px for px in stored if px is not None], {1}
-    else:  # a mirrored orientation: the photos as shown, held alike or not known
-        images, held = [img.pixels for img in loaded], {img.exif.orientation for img in loaded}
-    res = calibrate_charuco(
-        images,
+    res = calibrate_photos(
+        [load_image(f) for f in files],
         names=[os.path.basename(f) for f in files],
         squares=(int(m.group(1)), int(m.group(2))),
         square_mm=parse_length_mm(square_size),
@@ -126,14 +115,7 @@ def calibrate(
     for v in res.views:
         t.add_row(v.name, str(v.corners), "—" if v.rms_px is None else f"{v.rms_px:.3f}", v.note)
     console.print(t)
-    # the camera the photos' EXIF names, where all name the same: a photo from another
-    # camera measured with this profile is warned of
-    named = {exif_camera(img.exif) for img in loaded}
-    cam = replace(
-        res.camera,
-        exif_orientation=held.pop() if len(held) == 1 else None,
-        exif_camera=named.pop() if len(named) == 1 else None,
-    )
+    cam = res.camera
     console.print(
         f"RMS reprojection error {res.rms_px:.3f} px over {sum(v.rms_px is not None for v in res.views)} views; "
         f"fx {cam.focal_px:.1f} px, fy {cam.focal_px * cam.aspect:.1f} px, principal point "
