@@ -407,11 +407,10 @@ def fit_to_image(
         q: int | None = 0  # held as its photos were (a mirrored orientation too)
     elif cam.exif_orientation is not None:
         q = None if turn is None or held is None else (turn - held) % 4
-    else:
+    else:  # taken as of photos as stored: turned where the size says so
         q = turn if turn is not None and turn % 2 and _same_aspect((w, h), (h0, w0)) else 0
-    if q is not None and q % 2 == 1 and not _same_aspect((w, h), (h0, w0)):
-        q = None  # turned by its EXIF but not in its size: nothing fits
-    if q is None or not _same_aspect((w, h), turned(cam, q).image_size_px or (w, h)):
+    fitted = None if q is None else turned(cam, q)
+    if fitted is None or not _same_aspect((w, h), fitted.image_size_px or (w, h)):
         held_as = (
             ""
             if cam.exif_orientation is None
@@ -422,7 +421,7 @@ def fit_to_image(
             f"{w}x{h} px with EXIF orientation {orientation} (another camera, a crop, or a "
             "photo turned by an editor?): calibrate with photos like this one"
         )
-    cam = turned(cam, q)
+    cam = fitted
     w0, h0 = cam.image_size_px or (w, h)
     if (w0, h0) == (w, h):
         return cam
