@@ -172,7 +172,7 @@ class EdgeShrink:
     corners come from its outer edges. A marker's black border is exactly one module wide,
     so where a white cell adjoins it, the border's inner edge lies one module inside the
     outer one; the border's measured width shows the shrink (see
-    ``markers.measure_edge_shrink``).
+    ``markers.undo_edge_shrink``).
     """
 
     shrink_px: float  # positive: dark areas read small by this much at each edge (full px)
