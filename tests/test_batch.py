@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import platform
+import stat
 import subprocess
 import sys
 from collections.abc import Callable
@@ -283,6 +284,13 @@ def test_outputs_per_photo_and_too_large(folder: Path, tmp_path: Path) -> None:
         ezdxf = pytest.importorskip("ezdxf")
         doc = ezdxf.readfile(out / "outlines" / f"{stem}.dxf")
         assert len(doc.modelspace().query("LWPOLYLINE")) == 2
+    if os.name == "posix":  # each with the mode any new file gets (not private to the owner)
+        umask = os.umask(0)
+        os.umask(umask)
+        written = [p for p in out.rglob("*") if p.is_file() and ".photoruler" not in p.parts]
+        assert len(written) >= 9
+        for p in written:
+            assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask, p
 
 
 def test_jobs_2_equals_jobs_1(folder: Path, tmp_path: Path) -> None:

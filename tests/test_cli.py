@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -88,6 +90,42 @@ def test_csv_and_annotated_image_are_written(photo, tmp_path):
     assert len(rows) == 6
     img = cv2.imread(str(ann))
     assert img is not None and img.shape[:2] == (1200, 1600)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX file modes")
+def test_outputs_go_into_new_folders_with_the_usual_mode(photo, tmp_path):
+    umask = os.umask(0o022)
+    try:
+        out = tmp_path / "new" / "folder"
+        names = ["t.csv", "t.jpg", "t.svg", "t.dxf", "t.pdf"]
+        opts = ["--csv", "--annotate", "--svg", "--dxf", "--fit-test"]
+        args = [a for opt, n in zip(opts, names, strict=True) for a in (opt, str(out / n))]
+        r = run(["measure", str(photo), "--marker-size", "50", *args])
+        assert r.exit_code == 0, r.stderr
+        assert sorted(p.name for p in out.iterdir()) == sorted(names)  # no temporary left
+        for n in names:  # readable by others, as any new file is (tempfile's would be 0o600)
+            assert stat.S_IMODE((out / n).stat().st_mode) == 0o644, n
+    finally:
+        os.umask(umask)
+
+
+@pytest.mark.parametrize(
+    "opt,name", [("--csv", "o.csv"), ("--annotate", "o.jpg"), ("--svg", "o.svg")]
+)
+def test_an_output_the_system_refuses_is_one_line_and_exit_6(photo, tmp_path, opt, name):
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file where the folder should be")
+    r = run(["measure", str(photo), "--marker-size", "50", opt, str(blocker / name)])
+    assert r.exit_code == 6
+    assert one_error_line(r).startswith(f"Error: cannot write {str(blocker / name)!r}: ")
+    assert blocker.read_text() == "a file where the folder should be"
+
+
+def test_an_annotated_image_in_no_image_format_is_refused_before_measuring(photo, tmp_path):
+    r = run(["measure", str(photo), "--marker-size", "50", "--annotate", str(tmp_path / "o.csv")])
+    assert r.exit_code == 2
+    assert "cannot write an annotated image as '.csv'" in one_error_line(r)
+    assert r.stdout == "" and not (tmp_path / "o.csv").exists()
 
 
 def test_existing_outputs_are_not_overwritten(photo, tmp_path):
@@ -232,6 +270,12 @@ def test_every_command_has_help():
         assert cmd in top.stdout
         r = run([cmd, "--help"])
         assert r.exit_code == 0 and "Usage:" in r.stdout, cmd
+
+
+def test_version_prints_the_installed_version():
+    r = run(["--version"])
+    assert r.exit_code == 0
+    assert r.stdout.strip() == f"photoruler, version {photoruler.__version__}"
 
 
 def test_measuring_does_not_import_the_printables(tmp_path):

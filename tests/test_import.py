@@ -11,7 +11,11 @@ PKG = Path(__file__).resolve().parent.parent / "src" / "photoruler"
 
 
 def test_import_is_light():
-    code = "import sys, photoruler; print(sorted(m for m in ('cv2', 'click', 'rich', 'scipy', 'ezdxf', 'fpdf', 'dask') if m in sys.modules))"
+    # importlib.metadata too: __version__ is looked up on first use, not at import
+    code = (
+        "import sys, photoruler; print(sorted(m for m in ('cv2', 'click', 'rich', 'scipy', "
+        "'ezdxf', 'fpdf', 'dask', 'importlib.metadata') if m in sys.modules))"
+    )
     out = subprocess.run(
         [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=True
     )
@@ -44,3 +48,16 @@ def test_faces_only_call_the_core():
     # the report package and the CLI never reach into the stages' internals directly
     for path in (PKG / "report").glob("*.py"):
         assert not (_imports(path) & {"segment", "markers", "plane", "cli", "batch"}), path.name
+
+
+def test_version_is_found_on_first_use():
+    import photoruler
+
+    assert photoruler.__version__ == photoruler.__version__  # looked up once, then kept
+    assert photoruler.__version__[0].isdigit()
+    try:
+        photoruler.no_such_name  # noqa: B018
+    except AttributeError as e:
+        assert "no_such_name" in str(e)
+    else:
+        raise AssertionError("an unknown attribute must raise AttributeError")

@@ -18,16 +18,26 @@ from .errors import (
     ImageReadError,
     MarkerNotFoundError,
     OutputExistsError,
+    OutputWriteError,
     PhotorulerError,
 )
 from .types import Measurement, ObjectMeasurement, Plane, PlaneMarker
 
-try:
-    from importlib.metadata import version as _version
 
-    __version__ = _version("photoruler")
-except Exception:  # running from a source tree
-    __version__ = "0.0.0+src"
+def __getattr__(name: str) -> Any:
+    """``__version__``, looked up on first use: importlib.metadata's import (email, zipfile,
+    ...) took 28 ms of every command's start-up, a twentieth of measuring one photo."""
+    if name != "__version__":
+        raise AttributeError(f"module 'photoruler' has no attribute {name!r}")
+    try:
+        from importlib.metadata import version as _version
+
+        found = _version("photoruler")
+    except Exception:  # running from a source tree
+        found = "0.0.0+src"
+    globals()["__version__"] = found
+    return found
+
 
 if TYPE_CHECKING:
     import numpy as np
@@ -58,6 +68,7 @@ __all__ = [
     "Measurement",
     "ObjectMeasurement",
     "OutputExistsError",
+    "OutputWriteError",
     "PhotorulerError",
     "Plane",
     "PlaneMarker",

@@ -52,10 +52,12 @@ from .errors import (
     ImageReadError,
     NoObjectError,
     OutputExistsError,
+    OutputWriteError,
     PhotorulerError,
 )
+from .files import write_atomic
 from .report.fit_test import PAPER_SIZES_MM
-from .report.outlines import validate_outline_options, write_atomic
+from .report.outlines import validate_outline_options
 
 if TYPE_CHECKING:  # pragma: no cover
     from .types import LoadedImage, Measurement
@@ -578,8 +580,12 @@ def measure_task(task: Mapping[str, Any]) -> dict[str, Any]:
         else:
             res["artifacts"] = arts
             res["outputs"] = sorted(arts)
-    except PhotorulerError as e:
-        res.update(ok=False, failure=[e.category, e.exit_code, _one_line(str(e))])
+    except PhotorulerError as e:  # an output the disk refused is tried again on --resume
+        res.update(
+            ok=False,
+            retry=isinstance(e, OutputWriteError),
+            failure=[e.category, e.exit_code, _one_line(str(e))],
+        )
         res.pop("document", None)
     except MemoryError:
         res.update(
@@ -1066,7 +1072,11 @@ def run_batch(
                         try:
                             write_atomic(out / rel, data, force=force or resume)
                         except PhotorulerError as e:
-                            r.update(ok=False, failure=[e.category, e.exit_code, str(e)])
+                            r.update(
+                                ok=False,
+                                retry=isinstance(e, OutputWriteError),
+                                failure=[e.category, e.exit_code, str(e)],
+                            )
                     pid = r.pop("pid", "?")
                     summary._record_rss(pid, r.pop("rss_mb", 0.0), r.pop("rss_now_mb", 0.0))
                     res.mark(r)

@@ -1,7 +1,8 @@
 """The exceptions photoruler raises on purpose, all under one base.
 
 Each error carries an ``exit_code`` so that every face (CLI, batch) maps it the same way:
-2 usage/configuration, 3 no usable marker, 4 unreadable input, 5 nothing measurable.
+2 usage/configuration, 3 no usable marker, 4 unreadable input, 5 nothing measurable, 6 an
+output that could not be written.
 """
 
 from __future__ import annotations
@@ -47,6 +48,13 @@ class OutputExistsError(PhotorulerError):
 
     exit_code = 2
     category = "usage"
+
+
+class OutputWriteError(PhotorulerError):
+    """An output file could not be written (no permission, a read-only folder, disk full)."""
+
+    exit_code = 6
+    category = "unwritable"
 
 
 # the measurement's warning for an empty sheet (the command line ends with it as an error)

@@ -1,7 +1,8 @@
 """Command-line interface: thin faces over the library; every error becomes one line.
 
 Exit codes: 0 measured; 1 some files of a batch failed; 2 usage error; 3 no marker (or no
-usable plane); 4 unreadable input; 5 no object found; 130 interrupted.
+usable plane); 4 unreadable input; 5 no object found; 6 an output could not be written;
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from typing import Any
 
 import click
 
-from .. import __version__
 from ..errors import PhotorulerError
 
 
@@ -104,8 +104,26 @@ class PhotorulerGroup(click.Group):
         return rv
 
 
+def _show_version(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
+    """``--version``: the installed version, looked up only when asked (see
+    ``photoruler.__getattr__``), as click's own version option prints it."""
+    if not value or ctx.resilient_parsing:
+        return
+    import photoruler
+
+    click.echo(f"photoruler, version {photoruler.__version__}")
+    ctx.exit()
+
+
 @click.group(cls=PhotorulerGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="photoruler")
+@click.option(
+    "--version",
+    is_flag=True,
+    is_eager=True,
+    expose_value=False,
+    callback=_show_version,
+    help="Show the version and exit.",
+)
 @click.option("--debug", is_flag=True, help="Show the traceback of an error.")
 def cli(debug: bool) -> None:
     """Measure real objects in ordinary photos with a printed ArUco marker.

@@ -161,7 +161,8 @@ def check_single_outputs(
     batch_opts: dict[str, Any], force: bool, *, annotate: str | None = None
 ) -> None:
     """Single photo: --svg/--dxf/--fit-test/--annotate need a FILE; refuse existing files."""
-    from ..report.outlines import check_writable, validate_outline_options
+    from ..files import check_writable
+    from ..report.outlines import validate_outline_options
 
     validate_outline_options(**outline_kwargs(batch_opts))
     if annotate == "":

@@ -56,7 +56,7 @@ def demo(out_dir: str, force: bool) -> None:
     )
     print_table(m, "mm")
     (out / "measurement.json").write_text(dumps(m))
-    write_csv([m], out / "measurements.csv")
+    write_csv([m], out / "measurements.csv", force=True)
     cv2.imwrite(str(out / "annotated.jpg"), annotate(image, m), [cv2.IMWRITE_JPEG_QUALITY, 90])
     _write_outlines(m, out)
     click.echo("")

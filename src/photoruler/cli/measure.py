@@ -21,8 +21,8 @@ from ..errors import (
     ConfigError,
     MarkerNotFoundError,
     NoObjectError,
-    OutputExistsError,
 )
+from ..files import check_writable, write_atomic
 from ..types import Measurement
 from .batch import (
     batch_options,
@@ -33,12 +33,6 @@ from .batch import (
 )
 
 REFINEMENTS = ("edges", "model", "apriltag", "subpix", "contour", "none")
-
-
-def check_output(path: str | None, force: bool) -> None:
-    """Refuse to overwrite an existing file unless ``--force``."""
-    if path and os.path.exists(path) and not force:
-        raise OutputExistsError(f"{path} exists; pass --force to overwrite it")
 
 
 def marker_options(fn: Any) -> Any:
@@ -326,7 +320,10 @@ def measure(
         )
     check_single_outputs(batch_opts, force, annotate=annotate_path)
     for p in (csv_path, annotate_path):
-        check_output(p, force)
+        if p:
+            check_writable(p, force=force)
+    if annotate_path:
+        annotated_format(annotate_path)
     loaded = load_image(images[0], max_pixels=opts.max_pixels)  # decoded once, drawn on below
     try:
         m = measure_image(loaded, opts)
@@ -351,9 +348,9 @@ def measure(
     if csv_path:
         from ..report.csv_report import write_csv
 
-        write_csv([m], csv_path, units=units)
+        write_csv([m], csv_path, units=units, force=force)
     if annotate_path:
-        write_annotated(m, annotate_path, units=units, pixels=loaded.pixels)
+        write_annotated(m, annotate_path, units=units, pixels=loaded.pixels, force=force)
     write_single_outputs(m, batch_opts, force)
     if not m.objects:
         raise NoObjectError(f"{NO_OBJECT_WARNING} in {os.path.basename(m.image)}")
@@ -361,7 +358,12 @@ def measure(
 
 
 def write_annotated(
-    m: Measurement, path: str, *, units: str = "mm", pixels: Any | None = None
+    m: Measurement,
+    path: str,
+    *,
+    units: str = "mm",
+    pixels: Any | None = None,
+    force: bool = False,
 ) -> None:
     """Draw and save the annotated photo (format from the file name).
 
@@ -372,11 +374,23 @@ def write_annotated(
     from ..io import load_image
     from ..report.annotate import annotate
 
+    ext = annotated_format(path)
     img = annotate(pixels if pixels is not None else load_image(m.image).pixels, m, units=units)
-    ext = Path(path).suffix.lower() or ".jpg"
     ok, buf = cv2.imencode(
         ext, img, [cv2.IMWRITE_JPEG_QUALITY, 92] if ext in (".jpg", ".jpeg") else []
     )
     if not ok:
         raise ConfigError(f"cannot write an image as {ext!r}: use .jpg or .png")
-    Path(path).write_bytes(buf.tobytes())
+    write_atomic(path, buf.tobytes(), force=force)
+
+
+def annotated_format(path: str) -> str:
+    """The image format (a suffix such as ".jpg") an annotated photo is saved in: the file
+    name's, or JPEG for a name without one. Raises ConfigError for a suffix OpenCV writes
+    no image as (``--annotate out.csv``), before anything is measured."""
+    import cv2
+
+    ext = Path(path).suffix.lower() or ".jpg"
+    if not cv2.haveImageWriter(f"x{ext}"):
+        raise ConfigError(f"cannot write an annotated image as {ext!r} ({path}): use .jpg or .png")
+    return ext

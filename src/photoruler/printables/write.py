@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ConfigError, OutputExistsError
+from ..files import write_atomic
 from ..types import FloatArray
 from .compose import board_page, marker_page, mat_page
 from .page import Page
@@ -101,18 +101,7 @@ def write_page(
                 "use a lower --dpi"
             )
         data = page_to_png(page, used_dpi)
-    fd, tmp = tempfile.mkstemp(prefix=".photoruler-", suffix=target.suffix, dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.chmod(tmp, 0o644)
-        if target.exists() and not force:  # appeared meanwhile
-            raise OutputExistsError(f"output {str(target)!r} exists: use --force to overwrite it")
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(target, data, force=force, make_folder=False)
     return PrintInfo(
         path=str(target),
         format=fmt,

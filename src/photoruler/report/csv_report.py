@@ -9,6 +9,7 @@ from collections.abc import Iterable
 from typing import Any
 
 from ..config import UNITS_PER_MM
+from ..files import write_atomic
 from ..types import Measurement
 
 MEASURES = (
@@ -61,8 +62,12 @@ def to_csv(measurements: Iterable[Measurement], *, units: str = "mm") -> str:
 
 
 def write_csv(
-    measurements: Iterable[Measurement], path: str | os.PathLike[str], *, units: str = "mm"
+    measurements: Iterable[Measurement],
+    path: str | os.PathLike[str],
+    *,
+    units: str = "mm",
+    force: bool = False,
 ) -> None:
-    """Write the CSV file (the caller decides whether overwriting is allowed)."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        fh.write(to_csv(measurements, units=units))
+    """Write the CSV file whole or not at all (see :func:`photoruler.files.write_atomic`);
+    an existing file only with ``force``."""
+    write_atomic(path, to_csv(measurements, units=units).encode("utf-8"), force=force)

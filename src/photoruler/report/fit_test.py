@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ConfigError
-from .outlines import bounds_mm, check_writable, outline_polygons, write_atomic
+from ..files import check_writable, write_atomic
+from .outlines import bounds_mm, outline_polygons
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..types import Measurement

@@ -15,7 +15,6 @@ Convention:
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ConfigError, OutputExistsError
+from ..errors import ConfigError
+from ..files import check_writable, write_atomic
 from ..types import FloatArray
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -176,39 +176,6 @@ def bounds_mm(outlines: Sequence[Outline]) -> tuple[float, float, float, float]:
 
 
 # --------------------------------------------------------------------------------------- files
-
-
-def check_writable(path: str | os.PathLike[str], *, force: bool) -> Path:
-    """Raise OutputExistsError when ``path`` exists and ``force`` is false; return it as a Path."""
-    p = Path(path)
-    if p.is_dir():
-        raise OutputExistsError(f"cannot write {str(p)!r}: it is a directory")
-    if (p.exists() or p.is_symlink()) and not force:
-        raise OutputExistsError(f"{str(p)!r} already exists; use --force to overwrite it")
-    return p
-
-
-def write_atomic(path: str | os.PathLike[str], data: bytes, *, force: bool = False) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename (never half-written).
-
-    Creates the parent folder. Raises OutputExistsError when the file exists and ``force`` is
-    false.
-    """
-    p = check_writable(path, force=force)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        if not force and p.exists():
-            raise OutputExistsError(f"{str(p)!r} already exists; use --force to overwrite it")
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
 
 
 def _fmt(v: float) -> str:
