@@ -154,7 +154,7 @@ def test_refusals(tmp_path):
     )
     with pytest.raises(ImageReadError, match="truncated"):
         decode_image(good.getvalue()[: len(good.getvalue()) // 2])
-    with pytest.raises(ImageReadError, match="over the limit"):
+    with pytest.raises(ImageReadError, match=r"= 0\.12 MP, over the limit of 0\.1 MP"):
         decode_image(_png_bytes(np.zeros((300, 400), np.uint8)), max_pixels=100_000)
     with pytest.raises(ImageReadError, match="directory"):
         load_image(tmp_path)

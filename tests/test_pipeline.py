@@ -132,6 +132,14 @@ def test_wrong_dictionary_names_what_was_found():
         photoruler.measure(image, marker_size_mm=50, dictionary="DICT_4X4_50")
 
 
+def test_a_mirror_image_photo_is_named_as_one():
+    """A front camera's mirrored photo: its marker decodes only flipped back."""
+    image, _truth, _ = demo()
+    mirrored = np.ascontiguousarray(np.asarray(image)[:, ::-1])
+    with pytest.raises(MarkerNotFoundError, match=r"— 1 reads mirrored: the photo is a mirror"):
+        photoruler.measure(mirrored, marker_size_mm=50)
+
+
 def test_uncertainty_is_reported_and_plausible():
     image, truth, _ = demo()
     m = _measure(image, truth)

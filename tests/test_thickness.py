@@ -175,6 +175,18 @@ def test_height_above_the_camera_is_refused():
         _measure(photo, scene, object_height_mm=5000.0)
 
 
+def test_a_height_for_an_object_the_photo_lacks_is_said_not_used():
+    photo, _truth, scene = _photo(SEEDS[0])
+    plain = _measure(photo, scene)
+    first = plain.objects[0].id
+    absent = max(o.id for o in plain.objects) + 7
+    m = _measure(photo, scene, object_height_mm={first: 10.0, absent: 5.0})
+    (said,) = [w for w in m.warnings if w.startswith("--object-height")]
+    assert f"object {absent}, which this photo does not have" in said and "not used" in said
+    assert next(o for o in m.objects if o.id == first).height_mm == 10.0  # the rest is used
+    assert not any(w.startswith("--object-height") for w in plain.warnings)
+
+
 def test_footprint_is_smaller_than_the_outline_everywhere():
     photo, _truth, scene = _photo(1004)
     plain = _measure(photo, scene)

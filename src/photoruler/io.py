@@ -102,6 +102,12 @@ def _pil_to_bgr(img: Any) -> ImageArray:
     return np.ascontiguousarray(rgb[:, :, ::-1])
 
 
+def _megapixels(n: int) -> str:
+    """Pixels as megapixels to three significant figures: 150, 12.2, 1.23, 0.1 (a photo
+    just over a low limit must not read "1 MP, over the limit of 1 MP")."""
+    return f"{n / 1e6:.3g}"
+
+
 def decode_image(
     data: bytes, *, source: str = "<bytes>", max_pixels: int = DEFAULT_MAX_PIXELS
 ) -> LoadedImage:
@@ -121,8 +127,8 @@ def decode_image(
     w, h = img.size
     if w * h > max_pixels:
         raise ImageReadError(
-            f"image {source!r} is {w}x{h} = {w * h / 1e6:.0f} MP, over the limit of "
-            f"{max_pixels / 1e6:.0f} MP; downscale it or raise --max-pixels"
+            f"image {source!r} is {w}x{h} = {_megapixels(w * h)} MP, over the limit of "
+            f"{_megapixels(max_pixels)} MP; downscale it or raise --max-pixels"
         )
     if w < 16 or h < 16:
         raise ImageReadError(f"image {source!r} is only {w}x{h} px; too small to measure")

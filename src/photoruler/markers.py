@@ -121,6 +121,7 @@ class DetectionReport:
 
     candidates: int  # square candidates that did not decode
     others: tuple[tuple[str, int], ...]  # (dictionary, count) of markers of other dictionaries
+    mirrored: int = 0  # markers of the dictionary asked for that decode in the photo flipped
 
 
 def display_name(dictionary: str) -> str:
@@ -449,10 +450,15 @@ def _edges_reach_px(pts: FloatArray, refinement: str) -> float | None:
 
 
 def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> DetectionReport:
-    """Look for markers of other dictionaries and undecoded squares (for error messages)."""
+    """Look for markers of other dictionaries, undecoded squares and mirror images of
+    markers of this one (for error messages)."""
     small, _ = _scaled(image)
     det = _detector(dictionary, inverted=inverted, refinement="none")
     _, _ids, rejected = det.detectMarkers(small)
+    mirrored = 0
+    if rejected is not None and len(rejected):  # a mirror image (a front camera's photo)
+        _, flipped, _ = det.detectMarkers(cv2.flip(to_gray(small), 1))
+        mirrored = 0 if flipped is None else len(flipped)
     others: list[tuple[str, int]] = []
     want = display_name(dictionary)
     for name in SURVEY_DICTIONARIES:
@@ -464,7 +470,9 @@ def survey(image: np.ndarray, *, dictionary: str, inverted: bool = False) -> Det
             others.append((name, len(found)))
     others.sort(key=lambda t: -t[1])
     return DetectionReport(
-        candidates=len(rejected) if rejected is not None else 0, others=tuple(others)
+        candidates=len(rejected) if rejected is not None else 0,
+        others=tuple(others),
+        mirrored=mirrored,
     )
 
 

@@ -50,6 +50,14 @@ def _no_marker_message(image: LoadedImage, options: MeasureOptions) -> str:
     rep = survey(image.pixels, dictionary=options.dictionary, inverted=options.inverted)
     name = os.path.basename(image.source) if image.source != "<array>" else "the image"
     want = display_name(options.dictionary)
+    if rep.mirrored:
+        turned = image.exif.orientation
+        shown = f", as its EXIF orientation ({turned}) shows it," if turned != 1 else ""
+        return (
+            f"no {want} marker in {name} — {rep.mirrored} reads mirrored: the photo{shown} "
+            "is a mirror image, as a front camera's can be; flip it left to right and "
+            "measure that"
+        )
     if rep.others:
         other, n = rep.others[0]
         return f"no {want} marker in {name} — found {n} {other}; try --dict {other}"
@@ -429,6 +437,16 @@ def _judge(
             f"{worst_mm:.1f} mm too large ({100 * worst_parallax:.0f} % of object {worst_id}, "
             "the most affected); give --object-height for thick objects"
         )
+    if isinstance(heights, Mapping) and objects:
+        unknown = sorted(set(heights) - {o.id for o in objects})
+        if unknown:  # a height given for an object this photo does not have: not used
+            ids = ", ".join(str(i) for i in unknown)
+            have = ", ".join(str(o.id) for o in objects)
+            which = f"object {ids}, which" if len(unknown) == 1 else f"objects {ids}, which"
+            warnings.append(
+                f"--object-height gives a height for {which} this photo does not have (its "
+                f"objects: {have}): not used; check the ids in the table"
+            )
     if not objects:
         warnings.append(NO_OBJECT_WARNING)
     return out, warnings
