@@ -5,6 +5,7 @@
     python benchmarks/speed.py --working-size 512   # the segmentation on a smaller copy
     python benchmarks/speed.py --cold 5             # also one photo in a fresh process, as a user waits
     python benchmarks/speed.py --category clutter   # other scenes (default tilt_mid: 500, 501, 502)
+    python benchmarks/speed.py --cold 9 --cold-against ../old/src   # the CLI beside another checkout's
 
 Everything runs on one core (OpenCV's and BLAS's thread pools are set to 1). "decode" is
 photoruler's own loader (a JPEG straight into BGR by simplejpeg's libjpeg-turbo, EXIF
@@ -24,7 +25,9 @@ measuring then reuse freed memory instead of page-faulting it in.
 does), of ``photoruler measure PHOTO --json`` (start-up, imports, decode, measurement and
 report), of the thesis method's script (Python, OpenCV and NumPy imports, decode,
 measurement) and of a bare decode (Python, simplejpeg import, decode);
-the table gives median wall seconds.
+the table gives median wall seconds. ``--cold-against SRC`` times the CLI of another
+checkout too (its ``src`` folder first on ``PYTHONPATH``), in turn with the others: start-up
+changes under the machine's spread between runs show only side by side.
 """
 
 from __future__ import annotations
@@ -90,6 +93,12 @@ def main() -> None:
         metavar="N",
         help="also time one photo in N fresh processes each (CLI, thesis script, bare decode)",
     )
+    ap.add_argument(
+        "--cold-against",
+        metavar="SRC",
+        default=None,
+        help="with --cold: also the CLI of another checkout, its src folder on PYTHONPATH",
+    )
     args = ap.parse_args()
     if args.keep_freed_memory and not keep_freed_memory():
         ap.error("--keep-freed-memory needs glibc")
@@ -152,8 +161,10 @@ def main() -> None:
     for name in stages[0]:
         sec = statistics.median(st[name] for st in stages)
         print(f"| {name} | {sec:.3f} | {sec / d:.2f} |")
+    if args.cold_against and not (Path(args.cold_against) / "photoruler").is_dir():
+        ap.error(f"--cold-against {args.cold_against}: no photoruler package in it")
     if args.cold:
-        _cold(tmp / "photo0.jpg", refs[0], args.cold)
+        _cold(tmp / "photo0.jpg", refs[0], args.cold, against=args.cold_against)
 
 
 def _pin_to_one_core() -> None:
@@ -161,23 +172,24 @@ def _pin_to_one_core() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
 
-def _cold(path: Path, mk, runs: int) -> None:  # type: ignore[no-untyped-def]
+def _cold(path: Path, mk, runs: int, *, against: str | None = None) -> None:  # type: ignore[no-untyped-def]
     """Wall seconds of one photo (``mk``: its reference marker) in fresh processes: the CLI,
-    the thesis script, a decode."""
+    the thesis script, a decode (and the CLI of the checkout whose ``src`` is ``against``)."""
     here = str(Path(__file__).resolve().parent)
+    cli = [
+        sys.executable,
+        "-m",
+        "photoruler",
+        "measure",
+        str(path),
+        "--marker-size",
+        str(mk.size_mm),
+        "--dict",
+        mk.dictionary,
+        "--json",
+    ]
     commands = {
-        "photoruler measure PHOTO --json (CLI)": [
-            sys.executable,
-            "-m",
-            "photoruler",
-            "measure",
-            str(path),
-            "--marker-size",
-            str(mk.size_mm),
-            "--dict",
-            mk.dictionary,
-            "--json",
-        ],
+        "photoruler measure PHOTO --json (CLI)": cli,
         "thesis method script": [
             sys.executable,
             "-c",
@@ -195,6 +207,15 @@ def _cold(path: Path, mk, runs: int) -> None:  # type: ignore[no-untyped-def]
     # bytecode written and used, as after a pip install (which compiles it): a first,
     # untimed round writes what is missing where PYTHONDONTWRITEBYTECODE would forbid it
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    envs = {name: env for name in commands}
+    if against:
+        name = f"the same CLI of {against}"
+        commands[name] = cli
+        src = str(Path(against).resolve())
+        envs[name] = {
+            **env,
+            "PYTHONPATH": os.pathsep.join(filter(None, [src, env.get("PYTHONPATH")])),
+        }
     times: dict[str, list[float]] = {k: [] for k in commands}
     for run in range(runs + 1):
         for name, cmd in commands.items():  # in turn, as in the warm runs
@@ -202,7 +223,7 @@ def _cold(path: Path, mk, runs: int) -> None:  # type: ignore[no-untyped-def]
             subprocess.run(
                 cmd,
                 check=True,
-                env=env,
+                env=envs[name],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
                 preexec_fn=_pin_to_one_core,
