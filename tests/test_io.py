@@ -170,3 +170,22 @@ def test_real_phone_and_webcam_jpegs_decode_as_pillow_does(real_root):
         assert _jpeg_pixels(data, Image.open(io.BytesIO(data)), 1, path.name) is not None, path.name
         want = np.asarray(ImageOps.exif_transpose(Image.open(io.BytesIO(data))).convert("RGB"))
         assert np.array_equal(load_image(path).pixels, want[:, :, ::-1]), path.name
+
+
+def test_a_damaged_exif_block_is_read_past_without_a_raw_warning(recwarn):
+    """An APP1 EXIF segment whose TIFF block is cut short and whose length field is wrong
+    (16 bytes left over before the next marker): Pillow warns "Corrupt EXIF data" and
+    simplejpeg refuses the header even when not strict; the photo still decodes, in one
+    piece, with nothing printed."""
+    rng = np.random.default_rng(3)
+    pixels = rng.integers(0, 255, (64, 80, 3), dtype=np.uint8)
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format="JPEG", quality=95)
+    good = buf.getvalue()
+    app1 = b"\xff\xe1\x00\x20Exif\x00\x00MM\x00\x2a\x00\x00\x00\x08\xff\xff" + b"\x00" * 12
+    bad = good[:2] + app1 + good[2:]
+    img = decode_image(bad, source="bad-exif.jpg")
+    assert img.exif.orientation == 1 and img.pixels.shape == (64, 80, 3)
+    same = decode_image(good).pixels
+    assert np.abs(img.pixels.astype(int) - same.astype(int)).max() <= 1  # the same decode
+    assert len(recwarn) == 0, [str(w.message) for w in recwarn]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import io as _io
 import os
 import re
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -111,7 +112,17 @@ def _megapixels(n: int) -> str:
 def decode_image(
     data: bytes, *, source: str = "<bytes>", max_pixels: int = DEFAULT_MAX_PIXELS
 ) -> LoadedImage:
-    """Decode image bytes; raise ImageReadError with a one-line reason on any failure."""
+    """Decode image bytes; raise ImageReadError with a one-line reason on any failure.
+
+    Pillow's warnings about what it reads past (a damaged EXIF block: "Corrupt EXIF data")
+    are not printed: what such a block holds is read, the rest taken as absent.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _decode(data, source=source, max_pixels=max_pixels)
+
+
+def _decode(data: bytes, *, source: str, max_pixels: int) -> LoadedImage:
     from PIL import Image, ImageOps, UnidentifiedImageError
 
     _register_heif()
@@ -211,7 +222,10 @@ def _jpeg_pixels(data: bytes, img: Any, orientation: int, source: str) -> ImageA
     except ValueError as e:
         reason = _one_line(e)
         if _benign(reason):
-            arr = simplejpeg.decode_jpeg(data, colorspace="BGR", strict=False)
+            try:
+                arr = simplejpeg.decode_jpeg(data, colorspace="BGR", strict=False)
+            except ValueError:  # a warning in the header, which simplejpeg never lets pass
+                return None  # Pillow's libjpeg decodes it, the warning printed nowhere
         elif "JPEG" in reason:  # libjpeg's words for missing or damaged data
             raise ImageReadError(
                 f"cannot read image {source!r}: the file is truncated or corrupt ({reason})"
