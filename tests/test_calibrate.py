@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from conftest import true_camera
 from photoruler.calibrate import calibrate_charuco, charuco_board
-from photoruler.errors import CalibrationError
+from photoruler.errors import CalibrationError, ConfigError
 from photoruler.profiles import fit_to_image, load_camera, save_profile, turned
 from photoruler.types import CameraModel
 
@@ -248,6 +248,29 @@ def test_an_opencv_calibration_file_reads_as_it_was_written(tmp_path, suffix, n_
     assert cam.distortion == _DIST8[:n_coeffs]  # every coefficient kept (no silent cut to 5)
     assert cam.image_size_px == (1280, 960)
     assert cam.name == "webcam" and cam.distortion_source == "profile"
+
+
+def test_an_opencv_file_written_is_read_back_and_never_written_over(tmp_path):
+    from photoruler.errors import OutputExistsError
+    from photoruler.profiles import write_opencv_file
+
+    cam = load_camera(path=_write_opencv(tmp_path / "in.yml", dist=_DIST8))
+    out = tmp_path / "out.xml"
+    write_opencv_file(cam, out, rms_px=0.25)
+    again = load_camera(path=out)
+    assert (again.focal_px, again.principal_px, again.distortion) == (
+        cam.focal_px,
+        cam.principal_px,
+        cam.distortion,
+    )
+    before = out.read_bytes()
+    with pytest.raises(OutputExistsError):
+        write_opencv_file(cam, out)
+    assert out.read_bytes() == before
+    write_opencv_file(cam, out, rms_px=0.5, force=True)
+    assert out.read_bytes() != before
+    with pytest.raises(ConfigError, match=r"\.yml, \.yaml or \.xml"):
+        write_opencv_file(cam, tmp_path / "out.json")
 
 
 def test_other_names_opencv_samples_use_and_no_image_size(tmp_path):

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import CalibrationError, ConfigError
+from .files import write_atomic
 from .types import EXIF_QUARTER_TURNS, CameraModel, ExifInfo
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -85,15 +86,24 @@ def camera_to_dict(cam: CameraModel, *, rms_px: float | None = None) -> dict[str
 
 
 def write_opencv_file(
-    cam: CameraModel, path: str | os.PathLike[str], *, rms_px: float | None = None
+    cam: CameraModel,
+    path: str | os.PathLike[str],
+    *,
+    rms_px: float | None = None,
+    force: bool = False,
 ) -> None:
     """Write a camera as OpenCV's calibration samples do (``cv::FileStorage``, YAML or XML by
     the suffix): ``image_width``, ``image_height``, ``camera_matrix``,
     ``distortion_coefficients`` and ``avg_reprojection_error``; OpenCV (``cv::FileStorage``) and
-    :func:`load_camera` read it back."""
+    :func:`load_camera` read it back. Written whole or not at all, over an existing file
+    only with ``force`` (see :func:`photoruler.files.write_atomic`)."""
     import cv2
 
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".yml", ".yaml", ".xml"):
+        raise ConfigError(f"an OpenCV calibration file is .yml, .yaml or .xml, not {str(path)!r}")
+    # composed in memory (the format from the suffix), then written as every output is
+    fs = cv2.FileStorage(f"camera{suffix}", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
     try:
         if cam.image_size_px is not None:
             fs.write("image_width", int(cam.image_size_px[0]))
@@ -109,8 +119,10 @@ def write_opencv_file(
             fs.write("exif_orientation", int(cam.exif_orientation))
         if cam.exif_camera:
             fs.write("exif_camera", cam.exif_camera)
+        text = fs.releaseAndGetString()
     finally:
         fs.release()
+    write_atomic(path, text.encode("utf-8"), force=force)
 
 
 def camera_from_dict(d: dict[str, Any], *, source: str = "profile") -> CameraModel:
@@ -161,11 +173,8 @@ def save_profile(
     path = profile_dir() / f"{name}.json"
     if path.exists() and not force:
         raise ConfigError(f"camera profile {name!r} exists ({path}); pass --force to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(camera_to_dict(replace(cam, name=name), rms_px=rms_px), indent=2))
-    tmp.replace(path)
-    return path
+    data = json.dumps(camera_to_dict(replace(cam, name=name), rms_px=rms_px), indent=2)
+    return write_atomic(path, data.encode("utf-8"), force=True)
 
 
 def load_camera(

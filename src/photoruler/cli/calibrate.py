@@ -85,14 +85,15 @@ def calibrate(
 
     from ..calibrate import calibrate_photos
     from ..config import parse_length_mm
+    from ..files import check_writable, write_atomic
     from ..io import load_image
     from ..profiles import camera_to_dict, save_profile, write_opencv_file
 
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", squares)
     if not m:
         raise ConfigError(f"cannot read --squares {squares!r}: use COLSxROWS, e.g. 7x5")
-    if output and os.path.exists(output) and not force:
-        raise ConfigError(f"{output} exists; pass --force to overwrite it")
+    if output:
+        check_writable(output, force=force)
     files: list[str] = []
     for p in photos:
         hits = sorted(glob.glob(p)) if any(c in p for c in "*?[") else [p]
@@ -127,8 +128,8 @@ def calibrate(
         console.print(f"saved camera profile {name!r} to {path}")
     if output:
         if output.lower().endswith((".yml", ".yaml", ".xml")):
-            write_opencv_file(cam, output, rms_px=res.rms_px)
+            write_opencv_file(cam, output, rms_px=res.rms_px, force=force)
         else:
-            with open(output, "w", encoding="utf-8") as fh:
-                json.dump(camera_to_dict(cam, rms_px=res.rms_px), fh, indent=2)
+            data = json.dumps(camera_to_dict(cam, rms_px=res.rms_px), indent=2)
+            write_atomic(output, data.encode("utf-8"), force=force)
         console.print(f"wrote {output}")
