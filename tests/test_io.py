@@ -189,3 +189,44 @@ def test_a_damaged_exif_block_is_read_past_without_a_raw_warning(recwarn):
     same = decode_image(good).pixels
     assert np.abs(img.pixels.astype(int) - same.astype(int)).max() <= 1  # the same decode
     assert len(recwarn) == 0, [str(w.message) for w in recwarn]
+
+
+def test_a_heic_photo_without_the_extra_names_the_extra(monkeypatch):
+    from photoruler import io as image_io
+
+    monkeypatch.setattr(image_io, "_heif_tried", True)
+    monkeypatch.setattr(image_io, "_heif_opener", False)  # as where pillow-heif is absent
+    heic = b"\x00\x00\x00\x18ftypheic\x00\x00\x00\x00mif1heic" + bytes(200)
+    with pytest.raises(ImageReadError, match=r"HEIC/HEIF photo .* pip install pillow-heif"):
+        decode_image(heic, source="IMG_0001.HEIC")
+    with pytest.raises(ImageReadError, match="not an image file"):  # other bytes: as before
+        decode_image(b"\x00\x00\x00\x18ftypisom" + bytes(200))
+
+
+def test_a_heic_photo_measures_as_the_same_photo_in_jpeg(tmp_path):
+    """The heic extra: an iPhone's HEIC, held sideways (EXIF 6), reads as its JPEG does."""
+    pillow_heif = pytest.importorskip("pillow_heif")
+    import photoruler
+    from conftest import rendered
+
+    image, _truth, scene = rendered(3, "flat", (960, 720))
+    mk = scene.markers[0]
+    rgb = np.ascontiguousarray(np.asarray(image)[:, :, ::-1])
+    pillow_heif.register_heif_opener()
+    exif = Image.Exif()
+    exif[0x0112] = 6  # stored sideways: shown turned a quarter clockwise
+    Image.fromarray(np.ascontiguousarray(np.rot90(rgb, 1))).save(
+        tmp_path / "p.heic", quality=95, exif=exif.tobytes()
+    )
+    Image.fromarray(rgb).save(tmp_path / "p.jpg", quality=95)
+    got = load_image(tmp_path / "p.heic")
+    assert got.pixels.shape == (720, 960, 3)  # turned upright (pillow-heif turns it itself)
+    heic = photoruler.measure(got, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
+    jpeg = photoruler.measure(
+        tmp_path / "p.jpg", marker_size_mm=mk.size_mm, dictionary=mk.dictionary
+    )
+    assert len(heic.objects) == len(jpeg.objects) >= 1
+    for a, b in zip(heic.objects, jpeg.objects, strict=True):
+        assert a.length_mm == pytest.approx(b.length_mm, rel=0.01)
+        assert a.width_mm == pytest.approx(b.width_mm, rel=0.02)
+        assert np.allclose(a.center_px, b.center_px, atol=2.0)

@@ -30,19 +30,55 @@ _TAG_MODEL = 272
 _TAG_FOCAL = 37386
 _TAG_FOCAL_35 = 41989
 
-_heif_registered = False
+_heif_tried = False
+_heif_opener = False  # pillow-heif's opener registered with Pillow (the heic extra)
+# ISO base media file brands of HEIF stills and sequences (an iPhone's photos are "heic")
+_HEIF_BRANDS = (
+    b"heic",
+    b"heix",
+    b"heim",
+    b"heis",
+    b"hevc",
+    b"hevx",
+    b"hevm",
+    b"hevs",
+    b"mif1",
+    b"msf1",
+)
 
 
 def _register_heif() -> None:
-    global _heif_registered
-    if _heif_registered:
+    global _heif_tried, _heif_opener
+    if _heif_tried:
         return
-    _heif_registered = True
+    _heif_tried = True
     try:
         from pillow_heif import register_heif_opener
     except ImportError:
         return
     register_heif_opener()
+    _heif_opener = True
+
+
+def _is_heif(data: bytes) -> bool:
+    """Whether the bytes start as a HEIF file (an ISO base media ``ftyp`` box, HEIF brand)."""
+    return len(data) >= 12 and data[4:8] == b"ftyp" and data[8:12] in _HEIF_BRANDS
+
+
+def _unidentified(data: bytes, source: str) -> ImageReadError:
+    """The error for bytes Pillow does not recognise: a HEIC photo without the extra that
+    reads it is named as one, with the extra to install."""
+    if _is_heif(data) and not _heif_opener:
+        return ImageReadError(
+            f"cannot read image {source!r}: it is a HEIC/HEIF photo (an iPhone's default), "
+            "which needs the heic extra: pip install pillow-heif (or export it as JPEG)"
+        )
+    if _is_heif(data):
+        return ImageReadError(
+            f"cannot read image {source!r}: a HEIC/HEIF file pillow-heif cannot decode "
+            "(truncated, damaged or of a kind it does not read)"
+        )
+    return ImageReadError(f"cannot read image {source!r}: not an image file")
 
 
 def _to_float(v: Any) -> float | None:
@@ -132,7 +168,7 @@ def _decode(data: bytes, *, source: str, max_pixels: int) -> LoadedImage:
     try:
         img = Image.open(_io.BytesIO(data))
     except UnidentifiedImageError:
-        raise ImageReadError(f"cannot read image {source!r}: not an image file") from None
+        raise _unidentified(data, source) from None
     except Exception as e:  # Pillow raises many types on broken headers
         raise ImageReadError(f"cannot read image {source!r}: {_one_line(e)}") from None
     w, h = img.size
