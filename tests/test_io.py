@@ -221,6 +221,7 @@ def test_a_heic_photo_measures_as_the_same_photo_in_jpeg(tmp_path):
     Image.fromarray(rgb).save(tmp_path / "p.jpg", quality=95)
     got = load_image(tmp_path / "p.heic")
     assert got.pixels.shape == (720, 960, 3)  # turned upright (pillow-heif turns it itself)
+    assert got.exif.orientation == 6  # and the photo's own orientation kept for profiles
     heic = photoruler.measure(got, marker_size_mm=mk.size_mm, dictionary=mk.dictionary)
     jpeg = photoruler.measure(
         tmp_path / "p.jpg", marker_size_mm=mk.size_mm, dictionary=mk.dictionary

@@ -101,6 +101,11 @@ def _read_exif(img: Any) -> ExifInfo:
     except Exception:
         sub = {}
     orientation = exif.get(_TAG_ORIENTATION, 1)
+    # pillow-heif turns a HEIC upright as it opens it and sets its EXIF orientation to 1,
+    # keeping the photo's own here (camera profiles need it, see profiles.fit_to_image)
+    original = getattr(img, "info", {}).get("original_orientation")
+    if isinstance(original, int) and 1 <= original <= 8:
+        orientation = original
     make = exif.get(_TAG_MAKE)
     model = exif.get(_TAG_MODEL)
     return ExifInfo(
