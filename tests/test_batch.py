@@ -27,7 +27,7 @@ from photoruler.batch import (
     run_batch,
 )
 from photoruler.config import MeasureOptions
-from photoruler.errors import ConfigError, OutputExistsError
+from photoruler.errors import ConfigError, OutputExistsError, OutputWriteError
 
 # ~0.1 s per photo: small, sharp, top-down; corner refinement kept cheap for speed
 OPTIONS = MeasureOptions(marker_size_mm=50.0, corner_refinement="subpix", uncertainty_samples=8)
@@ -259,6 +259,14 @@ def test_never_overwrites_without_force(folder: Path, tmp_path: Path) -> None:
     with pytest.raises(OutputExistsError):
         run([folder / "img1.jpg"], tmp_path / "user", resume=True)
     assert (tmp_path / "user" / "measurements.csv").read_text() == "theirs"
+
+
+def test_an_output_folder_that_cannot_be_made_is_one_error(folder: Path, tmp_path: Path) -> None:
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file where a folder should be")
+    with pytest.raises(OutputWriteError, match=r"cannot make the output folder .*taken/out"):
+        run([folder / "img0.jpg"], blocker / "out")
+    assert blocker.read_text() == "a file where a folder should be"
 
 
 def test_outputs_per_photo_and_too_large(folder: Path, tmp_path: Path) -> None:

@@ -852,7 +852,12 @@ def _locked(out: Path) -> Iterator[None]:
     """One batch at a time per output folder (a lock file naming this host and process)."""
     state = out / STATE_DIR
     created_state = not state.exists()
-    state.mkdir(parents=True, exist_ok=True)
+    try:
+        state.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a file on the way, no permission: one line, exit code 6
+        raise OutputWriteError(
+            f"cannot make the output folder {str(out)!r}: {e.strerror or e}"
+        ) from None
     lock = state / "lock"
     me = f"{platform.node()}:{os.getpid()}"
     try:
