@@ -231,3 +231,16 @@ def test_a_heic_photo_measures_as_the_same_photo_in_jpeg(tmp_path):
         assert a.length_mm == pytest.approx(b.length_mm, rel=0.01)
         assert a.width_mm == pytest.approx(b.width_mm, rel=0.02)
         assert np.allclose(a.center_px, b.center_px, atol=2.0)
+
+
+def test_arrays_too_small_all_nan_or_boolean():
+    with pytest.raises(ImageReadError, match="only 2x2 px; too small"):
+        from_array([[1, 2], [3, 4]])
+    with pytest.raises(ImageReadError, match="no finite values"):
+        from_array(np.full((40, 40, 3), np.nan, np.float32))
+    part = np.full((40, 40), np.nan)
+    part[:20] = 0.5  # NaN read as 0, the rest scaled from [0, 1]
+    assert np.unique(from_array(part).pixels).tolist() == [0, 128]
+    mask = np.zeros((40, 40), bool)
+    mask[10:20, 10:20] = True
+    assert np.unique(from_array(mask).pixels).tolist() == [0, 255]  # white where true

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
 import photoruler
 from conftest import demo, match, rendered
-from photoruler.errors import MarkerNotFoundError
+from photoruler.errors import ImageReadError, MarkerNotFoundError
 
 SIZE = None  # the synthesizer's default, 1600 x 1200, as in benchmarks/accuracy.py
 
@@ -138,6 +139,34 @@ def test_a_mirror_image_photo_is_named_as_one():
     mirrored = np.ascontiguousarray(np.asarray(image)[:, ::-1])
     with pytest.raises(MarkerNotFoundError, match=r"— 1 reads mirrored: the photo is a mirror"):
         photoruler.measure(mirrored, marker_size_mm=50)
+
+
+def test_measure_takes_file_bytes_and_a_length_with_its_unit(tmp_path):
+    image, _truth, _ = demo()
+    ok, buf = cv2.imencode(".png", np.asarray(image))
+    assert ok
+    (tmp_path / "desk.png").write_bytes(buf.tobytes())
+    from_path = photoruler.measure(tmp_path / "desk.png", marker_size_mm=50)
+    from_bytes = photoruler.measure(buf.tobytes(), marker_size_mm="5cm")  # an upload, say
+    assert from_bytes.image == "<bytes>"
+    assert [o.length_mm for o in from_bytes.objects] == [o.length_mm for o in from_path.objects]
+    with pytest.raises(ImageReadError, match="not an image file"):
+        photoruler.measure(b"not a photo at all", marker_size_mm=50)
+
+
+def test_an_unknown_option_is_named_with_the_known_ones():
+    image, _truth, _ = demo()
+    with pytest.raises(TypeError, match=r"unknown option 'marker_hight'.*object_height_mm"):
+        photoruler.measure(image, marker_size_mm=50, marker_hight=3)
+
+
+def test_annotating_a_measurement_of_an_array_needs_the_array():
+    image, _truth, _ = demo()
+    m = photoruler.measure(image, marker_size_mm=50)
+    with pytest.raises(photoruler.ConfigError, match=r"made from an array.*m\.annotate\(image\)"):
+        m.annotate()
+    drawn = m.annotate(np.asarray(image))
+    assert drawn.shape == np.asarray(image).shape and not np.array_equal(drawn, image)
 
 
 def test_uncertainty_is_reported_and_plausible():

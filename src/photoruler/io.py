@@ -305,11 +305,19 @@ def from_array(pixels: Any, *, source: str = "<array>") -> LoadedImage:
     arr = np.asarray(pixels)
     if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (1, 3, 4)):
         raise ImageReadError(f"cannot use array of shape {arr.shape} as an image")
+    h, w = arr.shape[:2]
+    if w < 16 or h < 16:  # as decode_image refuses a file
+        raise ImageReadError(f"the image is only {w}x{h} px; too small to measure")
     if arr.dtype == np.uint16:
         arr = (arr.astype(np.float64) / 257.0 + 0.5).astype(np.uint8)
     elif arr.dtype.kind == "f":
-        top = 1.0 if float(np.nanmax(arr)) <= 1.0 else 255.0
+        finite = np.isfinite(arr)
+        if not finite.any():
+            raise ImageReadError("cannot use the image: it holds no finite values (all NaN)")
+        top = 1.0 if float(np.max(arr, where=finite, initial=-np.inf)) <= 1.0 else 255.0
         arr = np.clip(np.nan_to_num(arr) * (255.0 / top) + 0.5, 0, 255).astype(np.uint8)
+    elif arr.dtype == np.bool_:  # a mask: white where true
+        arr = arr.astype(np.uint8) * np.uint8(255)
     elif arr.dtype != np.uint8:
         arr = np.clip(arr, 0, 255).astype(np.uint8)
     if arr.ndim == 2:

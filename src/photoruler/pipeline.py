@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import fields, replace
 from functools import partial
 from typing import Any
 
@@ -23,6 +23,7 @@ from .config import (
     SOFT_OUTLINE_RATIO,
     SOFT_STRETCH_RATIO,
     MeasureOptions,
+    parse_length_mm,
 )
 from .dimensions import measure_objects, with_uncertainty
 from .errors import NO_OBJECT_WARNING, MarkerNotFoundError, PhotorulerError
@@ -462,15 +463,18 @@ def measure_path(
 
 
 def measure(
-    image: str | os.PathLike[str] | np.ndarray | LoadedImage,
-    marker_size_mm: float | None = 50.0,
+    image: str | os.PathLike[str] | bytes | np.ndarray | LoadedImage,
+    marker_size_mm: float | str | None = 50.0,
     dictionary: str = "DICT_5X5_50",
     **options: Any,
 ) -> Measurement:
-    """Measure the objects in a photo (a path, a BGR/gray NumPy array or a LoadedImage).
+    """Measure the objects in a photo: a path, the bytes of an image file (an upload, a
+    download), a BGR/gray NumPy array or a LoadedImage.
 
-    Keyword options are those of :class:`photoruler.config.MeasureOptions`
-    (``marker_id``, ``inverted``, ``object_height_mm``, ``corner_refinement``, ...).
+    ``marker_size_mm``: a number of mm, or a length as the command line takes it ("5cm",
+    "2in"). Keyword options are those of :class:`photoruler.config.MeasureOptions`
+    (``marker_id``, ``inverted``, ``object_height_mm``, ``corner_refinement``, ...); another
+    name raises TypeError naming them.
 
     Examples:
         >>> from photoruler.synth import demo_scene, render
@@ -479,7 +483,18 @@ def measure(
         >>> len(m.objects) == len(truth.objects)
         True
     """
+    known = {f.name for f in fields(MeasureOptions)} - {"marker_size_mm", "dictionary"}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise TypeError(
+            f"measure() got an unknown option {', '.join(map(repr, unknown))}; its options "
+            f"are {', '.join(sorted(known))}"
+        )
+    if isinstance(marker_size_mm, str):
+        marker_size_mm = parse_length_mm(marker_size_mm)
     opts = MeasureOptions(marker_size_mm=marker_size_mm, dictionary=dictionary, **options)
     if isinstance(image, str | os.PathLike):
         return measure_path(image, opts)
+    if isinstance(image, bytes | bytearray | memoryview):
+        return measure_image(image_io.decode_image(bytes(image), max_pixels=opts.max_pixels), opts)
     return measure_image(image, opts)

@@ -551,11 +551,20 @@ class Measurement:
     def annotate(self, image: ImageArray | None = None) -> ImageArray:
         """Return a new BGR image with outlines, rectangles, labels and markers drawn.
 
-        ``image`` defaults to the photo this measurement was made from (re-read from disk).
+        ``image`` defaults to the photo this measurement was made from (re-read from disk);
+        a measurement of an array or of bytes needs it given.
         """
         from .report.annotate import annotate
 
         if image is None:
+            made_from = {"<array>": "an array", "<bytes>": "bytes"}.get(self.image)
+            if made_from is not None:
+                from .errors import ConfigError
+
+                raise ConfigError(
+                    f"this measurement was made from {made_from}, not a file: pass the image "
+                    "to draw on, m.annotate(image)"
+                )
             from .io import load_image
 
             image = load_image(self.image).pixels
