@@ -128,6 +128,17 @@ def test_an_annotated_image_in_no_image_format_is_refused_before_measuring(photo
     assert r.stdout == "" and not (tmp_path / "o.csv").exists()
 
 
+def test_a_photo_piped_in_on_standard_input(photo):
+    r = run(["measure", "-", "--marker-size", "50", "--json"], input=photo.read_bytes())
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["image"] == "<stdin>" and len(doc["objects"]) == 5
+    r = run(["measure", "-", str(photo), "--marker-size", "50"], input=photo.read_bytes())
+    assert r.exit_code == 2 and "standard input) is for one photo" in one_error_line(r)
+    r = run(["measure", "-", "--marker-size", "50"], input=b"")
+    assert r.exit_code == 4 and "the file is empty" in one_error_line(r)
+
+
 def test_existing_outputs_are_not_overwritten(photo, tmp_path):
     out = tmp_path / "keep.csv"
     out.write_text("mine")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -278,6 +279,7 @@ def measure(
       photoruler measure photo.jpg --marker-size 50
       photoruler measure photo.jpg --marker-size 2in --dict DICT_4X4_50 --units in
       photoruler measure photo.jpg --marker-size 50 --json > result.json
+    cat photo.jpg | photoruler measure - --marker-size 50 --json
       photoruler measure photo.jpg --marker-size 50 --annotate out.jpg --csv out.csv
       photoruler measure photo.jpg --marker-size 50 --svg o.svg --dxf o.dxf --offset 2
       photoruler measure photos/ 'more/*.jpg' -r --marker-size 50 --out results/ --jobs 4
@@ -307,6 +309,8 @@ def measure(
         fit_lens=lens_fit,
         tone_correction=tone_correction,
     )
+    if "-" in images and is_batch(images, batch_opts):
+        raise ConfigError("- (the photo on standard input) is for one photo, without --out")
     if is_batch(images, batch_opts):
         return run_batch_command(
             images,
@@ -324,7 +328,12 @@ def measure(
             check_writable(p, force=force)
     if annotate_path:
         annotated_format(annotate_path)
-    loaded = load_image(images[0], max_pixels=opts.max_pixels)  # decoded once, drawn on below
+    if images[0] == "-":  # piped in: cat photo.jpg | photoruler measure - ...
+        from ..io import decode_image
+
+        loaded = decode_image(sys.stdin.buffer.read(), source="<stdin>", max_pixels=opts.max_pixels)
+    else:  # decoded once, drawn on below
+        loaded = load_image(images[0], max_pixels=opts.max_pixels)
     try:
         m = measure_image(loaded, opts)
     except MarkerNotFoundError:
