@@ -322,6 +322,17 @@ def test_where_the_coarse_finds_do_not_stand_only_smaller_markers_are_searched_f
     assert coarse is not None and not coarse.stands
     assert [int(i) for i in coarse.ids.ravel()] == [big.id]  # the small one is out of its reach
     got = detect_markers(Pyramid(image), dictionary=big.dictionary)
+    # searched in crops around what the coarse copy saw: a small share of the copy, and
+    # exactly what the search of the whole copy finds
+    small_copy, f = mk._scaled(Pyramid(image))
+    boxes = mk._fine_boxes(mk._fine_squares(coarse, coarse.factor / f), small_copy.shape)
+    assert 0 < sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in boxes) < 0.1 * small_copy.size
+    with monkeypatch.context() as m:
+        m.setattr(mk, "_FINE_MAX_SQUARES", -1)  # the whole copy
+        whole = detect_markers(Pyramid(image), dictionary=big.dictionary)
+    assert [(d.id, d.corners_px.tolist()) for d in got] == [
+        (d.id, d.corners_px.tolist()) for d in whole
+    ]
     monkeypatch.setattr(mk, "_FINE_WINDOWS_PX", (3, 23))  # OpenCV's own windows
     full = detect_markers(Pyramid(image), dictionary=big.dictionary)
     assert [d.id for d in got] == [d.id for d in full] == sorted([big.id, small.id])

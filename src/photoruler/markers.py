@@ -102,6 +102,18 @@ COARSE_MIN_SIDE_PX = 48.0
 # coarse px (28 px there, modules of 4 px at most): OpenCV's thresholding windows of 3 and
 # 13 px find those, and its 23 px window, a third of the work, adds nothing for them
 _FINE_WINDOWS_PX = (3, 13)
+# ... and only around what the coarse copy saw: its markers, and the squares under
+# COARSE_MIN_SIDE_PX it could not decode (OpenCV's least perimeter is the same share of
+# either copy's width, so a small marker the search one halving up can find is a square the
+# coarse copy sees; a wider square it could not decode is no marker). Each is searched in a
+# crop reaching a quarter of its side plus this margin (px of that copy) beyond it: the
+# thresholding windows (13 px), the marker's border and its quiet zone as in the whole copy
+_FINE_MARGIN_PX = 16
+_FINE_REACH = 0.25
+# more squares than this (a textured table's grain), or crops covering more than this share
+# of the copy: the whole copy is searched, as the crops would save nothing
+_FINE_MAX_SQUARES = 48
+_FINE_MAX_AREA_FRACTION = 0.25
 _DETECT_SLACK = 1.02  # ... give or take this factor, so that it is reached by halvings
 
 SURVEY_DICTIONARIES = (
@@ -172,6 +184,7 @@ class _Coarse(NamedTuple):
     ids: Any
     factor: float  # coarse px -> full-image px
     stands: bool  # every one at least COARSE_MIN_SIDE_PX wide: no smaller one can be missed
+    rejected: Any  # the squares it saw and could not decode (OpenCV's), coarse px
 
 
 def _coarse_search(
@@ -184,12 +197,12 @@ def _coarse_search(
     way. They stand when every one found is at least ``COARSE_MIN_SIDE_PX`` wide: any
     marker too small to be seen there is 3.5x smaller than the smallest one seen, a distance
     ratio of 3.5 within one photo. Else only what it could have missed is searched for one
-    halving up (see ``_FINE_WINDOWS_PX``), and its finds are kept beside those.
+    halving up, around what it saw (see ``_fine_search``), and its finds are kept beside those.
     """
     coarse = to_gray(pyr.level(_search_halvings(pyr.base.shape) + 1))
     if min(coarse.shape[:2]) < 2 * COARSE_MIN_SIDE_PX:
         return None
-    corners, ids, _ = det.detectMarkers(coarse)
+    corners, ids, rejected = det.detectMarkers(coarse)
     if ids is None or len(ids) == 0:
         return None
     if not {int(i) for i in (require_ids or ())} <= {int(i) for i in ids.ravel()}:
@@ -199,7 +212,7 @@ def _coarse_search(
         for c in corners
     ]
     factor = pyr.base.shape[1] / coarse.shape[1]
-    return _Coarse(corners, ids, factor, min(sides) >= COARSE_MIN_SIDE_PX)
+    return _Coarse(corners, ids, factor, min(sides) >= COARSE_MIN_SIDE_PX, rejected)
 
 
 def _to_full(corners: Any, ids: Any, factor: float) -> list[tuple[int, FloatArray]]:
@@ -211,6 +224,86 @@ def _to_full(corners: Any, ids: Any, factor: float) -> list[tuple[int, FloatArra
     for c, i in zip(corners, ids.ravel(), strict=True):
         pts: FloatArray = c.reshape(4, 2).astype(np.float64)
         out.append((int(i), pts if factor == 1.0 else (pts + 0.5) * factor - 0.5))
+    return out
+
+
+def _fine_boxes(
+    squares: list[FloatArray], shape: tuple[int, ...]
+) -> list[tuple[int, int, int, int]]:
+    """Crops (x0, y0, x1, y1) of an image of this shape around each square (4 corners, its
+    px), reaching ``_FINE_REACH`` of its side plus ``_FINE_MARGIN_PX`` beyond it; crops that
+    overlap merged."""
+    h, w = shape[:2]
+    boxes = []
+    for q in squares:
+        reach = _FINE_REACH * float(np.ptp(q, axis=0).max()) + _FINE_MARGIN_PX
+        lo, hi = q.min(axis=0) - reach, q.max(axis=0) + reach
+        boxes.append(
+            [max(0, int(lo[0])), max(0, int(lo[1])), min(w, int(hi[0]) + 2), min(h, int(hi[1]) + 2)]
+        )
+    merged = True
+    while merged:  # union of overlapping crops, until none overlap
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                a, b = boxes[i], boxes[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [(x0, y0, x1, y1) for x0, y0, x1, y1 in boxes]
+
+
+def _fine_squares(coarse: _Coarse, up: float) -> list[FloatArray]:
+    """The coarse copy's markers and its undecoded squares under COARSE_MIN_SIDE_PX, as
+    (4, 2) corners in the px of a copy ``up`` times larger."""
+    squares = [np.asarray(c, np.float64).reshape(4, 2) for c in coarse.corners]
+    for c in coarse.rejected or ():
+        q = np.asarray(c, np.float64).reshape(4, 2)
+        if float(np.min(np.linalg.norm(np.roll(q, -1, 0) - q, axis=1))) < COARSE_MIN_SIDE_PX:
+            squares.append(q)
+    return [(q + 0.5) * up - 0.5 for q in squares]
+
+
+def _fine_search(
+    small: np.ndarray, coarse: _Coarse, factor: float, *, dictionary: str, inverted: bool
+) -> list[tuple[int, FloatArray]]:
+    """The markers the search one halving up the coarse copy finds (``small``: that copy,
+    ``factor`` its px -> full-image px), as (id, full-image corners), with OpenCV's two
+    smaller thresholding windows (see ``_FINE_WINDOWS_PX``): in crops around the coarse
+    copy's markers and undecoded squares, or, where those are many or wide, in all of it."""
+    squares = _fine_squares(coarse, coarse.factor / factor)
+    boxes = _fine_boxes(squares, small.shape) if len(squares) <= _FINE_MAX_SQUARES else []
+    area = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in boxes)
+    if not boxes or area > _FINE_MAX_AREA_FRACTION * small.shape[0] * small.shape[1]:
+        fine = _detector(
+            dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
+        )
+        corners, found_ids, _ = fine.detectMarkers(small)
+        return _to_full(corners, found_ids, factor)
+    # OpenCV's least and largest perimeters are shares of the image's long side: scaled to
+    # each crop, so that a crop finds the markers the whole copy would
+    side = float(max(small.shape[:2]))
+    out: list[tuple[int, FloatArray]] = []
+    for x0, y0, x1, y1 in boxes:
+        crop = np.ascontiguousarray(small[y0:y1, x0:x1])
+        det = _detector(
+            dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
+        )
+        params = det.getDetectorParameters()
+        scale = side / max(crop.shape[:2])
+        params.minMarkerPerimeterRate = params.minMarkerPerimeterRate * scale
+        params.maxMarkerPerimeterRate = params.maxMarkerPerimeterRate * scale
+        det.setDetectorParameters(params)
+        corners, found_ids, _ = det.detectMarkers(crop)
+        if found_ids is None:
+            continue
+        at = np.array([x0, y0], np.float32)  # the crop's corner: float32 as OpenCV's corners
+        shifted = [np.asarray(c, np.float32).reshape(1, 4, 2) + at for c in corners]
+        out += _to_full(shifted, found_ids, factor)
     return out
 
 
@@ -278,12 +371,8 @@ def detect_markers(
         # (OpenCV's refiners need the full-resolution image to do their job)
         small, f = _scaled(pyr) if ours else (to_gray(full), 1.0)
         if coarse is not None:  # only what the coarse copy could have missed, beside its finds
-            fine = _detector(
-                dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
-            )
-            corners, found_ids, _ = fine.detectMarkers(small)
             detected = _merged(
-                _to_full(corners, found_ids, f),
+                _fine_search(small, coarse, f, dictionary=dictionary, inverted=inverted),
                 _to_full(coarse.corners, coarse.ids, coarse.factor),
             )
         else:
