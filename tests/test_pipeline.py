@@ -169,6 +169,61 @@ def test_annotating_a_measurement_of_an_array_needs_the_array():
     assert drawn.shape == np.asarray(image).shape and not np.array_equal(drawn, image)
 
 
+def _with_markers(seed: int, ratios: tuple[float, ...]):  # type: ignore[no-untyped-def]
+    """A flat scene with more markers of its dictionary beside its own, ``ratios`` its size."""
+    import dataclasses
+
+    from photoruler.synth import random_scene, render
+    from photoruler.synth.scene import SceneMarker
+
+    scene = random_scene(seed, "flat", image_size_px=(1920, 1440))
+    m0 = scene.markers[0]
+    extra = tuple(
+        SceneMarker(
+            dictionary=m0.dictionary,
+            id=(m0.id + 1 + k) % 50,
+            size_mm=m0.size_mm * r,
+            tl_mm=(
+                m0.tl_mm[0] + m0.size_mm * 1.5 * (k + 1),
+                m0.tl_mm[1] + m0.size_mm * 1.5 * (k % 2),
+            ),
+            rotation_deg=m0.rotation_deg,
+        )
+        for k, r in enumerate(ratios)
+    )
+    image, truth = render(dataclasses.replace(scene, markers=(m0, *extra)))
+    return image, truth, m0, extra
+
+
+def test_two_markers_of_different_sizes_are_refused_not_averaged():
+    """A 30 mm marker beside the 50 mm one, --marker-size 50: fitted as one plane of 50 mm
+    squares they read the objects 3-90 % off (6 px rms); which one is 50 mm the photo cannot
+    tell, so the user is asked to name it, and with it the sizes are right."""
+    image, truth, m0, (other,) = _with_markers(58, (0.6,))
+    with pytest.raises(
+        photoruler.CalibrationError, match=r"differ in size: marker \d+ reads 0\.60x.*--marker-id"
+    ):
+        photoruler.measure(image, marker_size_mm=m0.size_mm, dictionary=m0.dictionary)
+    m = photoruler.measure(
+        image, marker_size_mm=m0.size_mm, dictionary=m0.dictionary, marker_id=m0.id
+    )
+    placed = {pm.id: pm for pm in m.plane.markers}
+    side = np.linalg.norm(np.diff(placed[other.id].corners_mm, axis=0), axis=1).mean()
+    assert side == pytest.approx(other.size_mm, rel=0.01)  # the other, measured
+    for t, o, _ in match(truth.objects, m.objects):
+        assert o is not None and o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01)
+
+
+def test_a_marker_of_another_size_among_peers_is_left_out_with_a_warning():
+    image, truth, m0, (peer, odd) = _with_markers(58, (1.0, 0.6))
+    m = photoruler.measure(image, marker_size_mm=m0.size_mm, dictionary=m0.dictionary)
+    assert sorted(pm.id for pm in m.plane.markers if pm.reference) == sorted([m0.id, peer.id])
+    (said,) = [w for w in m.warnings if "of another size" in w]
+    assert f"marker {odd.id} reads 0.60x" in said and "--marker-id" in said
+    for t, o, _ in match(truth.objects, m.objects):
+        assert o is not None and o.length_mm == pytest.approx(t.visible.length_mm, rel=0.01)
+
+
 def test_uncertainty_is_reported_and_plausible():
     image, truth, _ = demo()
     m = _measure(image, truth)

@@ -86,6 +86,50 @@ def _rot(theta: float) -> FloatArray:
     return np.array([[c, -s], [s, c]])
 
 
+# several markers whose joint fit leaves more than this rms (px) are checked for markers of
+# another size: markers of one size leave a few tenths at most, a 30 mm marker beside a 50 mm
+# one 6-15 px (synthesized 1920 x 1440 photos)
+_SIZES_CHECK_RMS_PX = 1.0
+# a marker reading more than this fraction off the nominal size, in the plane of the largest
+# marker alone, is of another size (a lone marker's plane reads another marker's side to a
+# few % over the distances of one photo; printed sizes differ by a fifth or more: 40, 50 mm)
+_OTHER_SIZE_FRACTION = 0.12
+
+
+def _other_sizes(
+    refs: Sequence[MarkerDetection], size_mm: float
+) -> tuple[list[MarkerDetection], list[str]]:
+    """The markers of the nominal size among ``refs`` (largest in the photo first), and the
+    warnings for those left out; raise CalibrationError where it is not clear which are.
+
+    Each marker's side is read in the plane of the largest marker alone: those within
+    ``_OTHER_SIZE_FRACTION`` of the nominal size are its peers. They stand when they
+    outnumber the rest; else nothing tells which size is the nominal one, and the user must
+    name the reference.
+    """
+    first = refs[0]
+    to_plane = np.linalg.inv(_homography(square_mm(size_mm), first.corners_px))
+    ratio = {}
+    for m in refs[1:]:
+        c = apply_homography(to_plane, m.corners_px)
+        ratio[m.id] = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1))) / size_mm
+    peers = [first] + [m for m in refs[1:] if abs(ratio[m.id] - 1.0) <= _OTHER_SIZE_FRACTION]
+    others = [m for m in refs[1:] if abs(ratio[m.id] - 1.0) > _OTHER_SIZE_FRACTION]
+    if not others:
+        return list(refs), []
+    what = ", ".join(f"marker {m.id} reads {ratio[m.id]:.2f}x" for m in others)
+    if len(peers) <= len(others):
+        raise CalibrationError(
+            f"the markers differ in size: {what} the size of marker {first.id}, so they fit "
+            f"no one plane as {size_mm:g} mm squares; pass --marker-id with one that is "
+            f"{size_mm:g} mm (the others are then measured)"
+        )
+    return peers, [
+        f"{what} the size of marker {first.id} and the rest: of another size, not used for "
+        f"the plane (if that one is the {size_mm:g} mm marker, pass --marker-id with its id)"
+    ]
+
+
 def _joint_fit(
     refs: Sequence[MarkerDetection], size_mm: float
 ) -> tuple[FloatArray, list[FloatArray], FloatArray]:
@@ -220,6 +264,15 @@ def fit_plane(
             f"marker {bad.id} does not fit the others as a {marker_size_mm:g} mm square "
             f"(off by {per[worst]:.1f} px; a different size or not flat?) and is not used for the plane"
         )
+    if len(refs) > 1 and float(np.sqrt(np.mean(res**2))) > _SIZES_CHECK_RMS_PX:
+        # the markers fit no one plane as squares of one size: two of them, or as many of
+        # each size, leave the residuals above no median (see _other_sizes)
+        refs, said = _other_sizes(refs, marker_size_mm)
+        warnings.extend(said)
+        if len(refs) == 1:
+            g, res = _homography(square_mm(marker_size_mm), refs[0].corners_px), np.zeros((4, 2))
+        else:
+            g, _, res = _joint_fit(refs, marker_size_mm)  # type: ignore[assignment]
     to_plane = np.linalg.inv(g)
     to_plane /= to_plane[2, 2]
     ref_ids = {m.id for m in refs}
