@@ -179,3 +179,35 @@ def test_a_flat_valley_of_area_is_a_rival_too():
 )
 def test_a_rectangle_an_ellipse_and_a_circle_have_no_rival(pts):
     assert rival_rect(pts) is None
+
+
+def _square_px(h, x0_mm: float, y0_mm: float, side_mm: float):  # type: ignore[no-untyped-def]
+    """A marker's corners TL, TR, BR, BL in px, seen through the plane-to-image ``h``."""
+    from photoruler.types import apply_homography
+
+    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float) * side_mm + [x0_mm, y0_mm]
+    return apply_homography(h, sq)
+
+
+def test_markers_off_one_plane_are_said_to_be():
+    """Two 50 mm markers, the second raised on something (it reads 8 % larger, within what a
+    lone marker's plane extrapolates, so not of another size) fit no one plane: the fit
+    warns, and its corner noise, and so the error bars, take the misfit in."""
+    from photoruler.plane import fit_plane
+    from photoruler.types import MarkerDetection
+
+    h = np.array([[4.0, 0.3, 400.0], [-0.2, 3.6, 300.0], [1e-4, 3e-4, 1.0]])
+    flat = _square_px(h, 0.0, 0.0, 50.0)
+    raised = _square_px(h, 90.0, 10.0, 54.0)  # a 50 mm square seen 8 % nearer
+    dets = [
+        MarkerDetection(id=1, dictionary="DICT_5X5_50", corners_px=flat),
+        MarkerDetection(id=2, dictionary="DICT_5X5_50", corners_px=raised),
+    ]
+    plane = fit_plane(dets, marker_size_mm=50.0, image_size_px=(1600, 1200))
+    assert [pm.reference for pm in plane.markers] == [True, True]
+    (said,) = [w for w in plane.warnings if "fit one plane only" in w]
+    assert ("markers 2, 1" in said or "markers 1, 2" in said) and "--marker-id" in said
+    assert plane.reprojection_error_px > 1.0
+    assert plane.corner_sigma_px == pytest.approx(plane.reprojection_error_px)
+    alone = fit_plane(dets[:1], marker_size_mm=50.0, image_size_px=(1600, 1200))
+    assert not any("fit one plane" in w for w in alone.warnings)

@@ -325,3 +325,20 @@ def test_an_untoned_photo_is_left_as_it_was():
     for a, b in zip(m.objects, plain.objects, strict=True):
         assert np.array_equal(a.contour_px, b.contour_px)
     np.testing.assert_array_equal(m.plane.image_to_plane, plain.plane.image_to_plane)
+
+
+def test_the_real_diamonds_photo_rests_its_plane_on_markers_of_one_size(real_root):  # type: ignore[no-untyped-def]
+    """diamondmarkers.png (OpenCV's tutorial): three printed ChArUco diamonds of different
+    sizes. The plane once averaged six markers of all three (2.2 px rms); it now rests on
+    those of one size and names the others."""
+    folder = real_root / "opencv_contrib_aruco_tutorial"
+    m = photoruler.measure(
+        folder / "diamondmarkers.png",
+        marker_size_mm=12.0,
+        dictionary=str(folder / "tutorial_dict.yml"),
+    )
+    refs = [pm for pm in m.plane.markers if pm.reference]
+    assert len(refs) >= 3 and m.plane.reprojection_error_px < 0.5
+    (said,) = [w for w in m.warnings if "of another size" in w]
+    left_out = {pm.id for pm in m.plane.markers if not pm.reference}
+    assert all(f"marker {i} reads" in said for i in left_out - {pm.id for pm in refs})

@@ -273,6 +273,13 @@ def fit_plane(
             g, res = _homography(square_mm(marker_size_mm), refs[0].corners_px), np.zeros((4, 2))
         else:
             g, _, res = _joint_fit(refs, marker_size_mm)  # type: ignore[assignment]
+    if len(refs) > 1 and float(np.sqrt(np.mean(res**2))) > _SIZES_CHECK_RMS_PX:
+        # of one size, yet off one plane: one raised on something, tilted or curled
+        warnings.append(
+            f"the markers {', '.join(str(m.id) for m in refs)} fit one plane only to "
+            f"{float(np.sqrt(np.mean(res**2))):.1f} px rms (one raised, tilted or curled?): "
+            "the error bars take it in; lay them flat, or pass --marker-id for one"
+        )
     to_plane = np.linalg.inv(g)
     to_plane /= to_plane[2, 2]
     ref_ids = {m.id for m in refs}
