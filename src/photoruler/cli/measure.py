@@ -279,7 +279,7 @@ def measure(
       photoruler measure photo.jpg --marker-size 50
       photoruler measure photo.jpg --marker-size 2in --dict DICT_4X4_50 --units in
       photoruler measure photo.jpg --marker-size 50 --json > result.json
-    cat photo.jpg | photoruler measure - --marker-size 50 --json
+      cat photo.jpg | photoruler measure - --marker-size 50 --json
       photoruler measure photo.jpg --marker-size 50 --annotate out.jpg --csv out.csv
       photoruler measure photo.jpg --marker-size 50 --svg o.svg --dxf o.dxf --offset 2
       photoruler measure photos/ 'more/*.jpg' -r --marker-size 50 --out results/ --jobs 4
