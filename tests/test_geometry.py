@@ -211,3 +211,17 @@ def test_markers_off_one_plane_are_said_to_be():
     assert plane.corner_sigma_px == pytest.approx(plane.reprojection_error_px)
     alone = fit_plane(dets[:1], marker_size_mm=50.0, image_size_px=(1600, 1200))
     assert not any("fit one plane" in w for w in alone.warnings)
+
+
+def test_a_named_reference_seen_twice_is_its_largest_copy_and_said():
+    from photoruler.plane import fit_plane
+    from photoruler.types import MarkerDetection
+
+    h = np.array([[4.0, 0.3, 400.0], [-0.2, 3.6, 300.0], [1e-4, 3e-4, 1.0]])
+    small = MarkerDetection(id=7, dictionary="DICT_5X5_50", corners_px=_square_px(h, 0, 0, 30.0))
+    big = MarkerDetection(id=7, dictionary="DICT_5X5_50", corners_px=_square_px(h, 80, 0, 50.0))
+    plane = fit_plane([small, big], marker_size_mm=50.0, image_size_px=(1600, 1200), reference_id=7)
+    assert [pm.reference for pm in plane.markers] == [False, True]
+    side = np.linalg.norm(np.diff(plane.markers[1].corners_mm, axis=0), axis=1)
+    assert side == pytest.approx(50.0, abs=1e-6)
+    assert any("marker 7 is seen 2 times; the largest" in w for w in plane.warnings)

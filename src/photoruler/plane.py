@@ -231,7 +231,12 @@ def fit_plane(
         if not refs:
             found = ", ".join(str(m.id) for m in detections)
             raise MarkerNotFoundError(f"no marker with id {reference_id} (found ids {found})")
-        refs = refs[:1]
+        if len(refs) > 1:  # printed twice: the larger copy, as without --marker-id
+            warnings.append(
+                f"marker {reference_id} is seen {len(refs)} times; the largest in the photo "
+                "is the reference (the others are measured)"
+            )
+        refs = sorted(refs, key=lambda m: -m.side_px)[:1]
     else:
         refs = sorted(detections, key=lambda m: -m.side_px)
     ids = [m.id for m in refs]
