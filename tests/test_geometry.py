@@ -225,3 +225,24 @@ def test_a_named_reference_seen_twice_is_its_largest_copy_and_said():
     side = np.linalg.norm(np.diff(plane.markers[1].corners_mm, axis=0), axis=1)
     assert side == pytest.approx(50.0, abs=1e-6)
     assert any("marker 7 is seen 2 times; the largest" in w for w in plane.warnings)
+
+
+def test_markers_of_the_size_most_of_them_share_make_the_plane():
+    """The largest marker in the photo is the odd one (80 mm beside two 50 mm ones): the
+    two of one size make the plane, and the warning names the other."""
+    from photoruler.plane import fit_plane
+    from photoruler.types import MarkerDetection
+
+    h = np.array([[4.0, 0.3, 400.0], [-0.2, 3.6, 300.0], [1e-4, 3e-4, 1.0]])
+    dets = [
+        MarkerDetection(id=1, dictionary="DICT_5X5_50", corners_px=_square_px(h, 0, 0, 80.0)),
+        MarkerDetection(id=2, dictionary="DICT_5X5_50", corners_px=_square_px(h, 100, 0, 50.0)),
+        MarkerDetection(id=3, dictionary="DICT_5X5_50", corners_px=_square_px(h, 100, 70, 50.0)),
+    ]
+    plane = fit_plane(dets, marker_size_mm=50.0, image_size_px=(1600, 1200))
+    assert [pm.reference for pm in plane.markers] == [False, True, True]
+    assert plane.reprojection_error_px < 0.01
+    side = np.linalg.norm(np.diff(plane.markers[0].corners_mm, axis=0), axis=1)
+    assert side == pytest.approx(80.0, rel=1e-6)  # the odd one, measured at its true size
+    (said,) = [w for w in plane.warnings if "of another size" in w]
+    assert said.startswith("marker 1 reads 1.60x the size of marker 2, 3")

@@ -99,34 +99,45 @@ _OTHER_SIZE_FRACTION = 0.12
 def _other_sizes(
     refs: Sequence[MarkerDetection], size_mm: float
 ) -> tuple[list[MarkerDetection], list[str]]:
-    """The markers of the nominal size among ``refs`` (largest in the photo first), and the
-    warnings for those left out; raise CalibrationError where it is not clear which are.
+    """The markers of one size among ``refs`` (largest in the photo first), and the warning
+    for those left out; raise CalibrationError where it is not clear which are.
 
-    Each marker's side is read in the plane of the largest marker alone: those within
-    ``_OTHER_SIZE_FRACTION`` of the nominal size are its peers. They stand when they
-    outnumber the rest; else nothing tells which size is the nominal one, and the user must
-    name the reference.
+    Each marker's side is read in the plane of the largest marker alone, and the markers
+    are grouped by it: within ``_OTHER_SIZE_FRACTION`` of each other, one size. The largest
+    group stands where it outnumbers every other (it is taken as the nominal size); else
+    nothing tells which size the nominal one is, and the user must name the reference.
     """
     first = refs[0]
     to_plane = np.linalg.inv(_homography(square_mm(size_mm), first.corners_px))
-    ratio = {}
-    for m in refs[1:]:
+    rel = {}  # each marker's side over the largest one's
+    for m in refs:
         c = apply_homography(to_plane, m.corners_px)
-        ratio[m.id] = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1))) / size_mm
-    peers = [first] + [m for m in refs[1:] if abs(ratio[m.id] - 1.0) <= _OTHER_SIZE_FRACTION]
-    others = [m for m in refs[1:] if abs(ratio[m.id] - 1.0) > _OTHER_SIZE_FRACTION]
-    if not others:
+        rel[id(m)] = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1))) / size_mm
+    groups: list[list[MarkerDetection]] = []
+    for m in sorted(refs, key=lambda m: rel[id(m)]):
+        if groups and rel[id(m)] <= rel[id(groups[-1][0])] * (1.0 + _OTHER_SIZE_FRACTION):
+            groups[-1].append(m)
+        else:
+            groups.append([m])
+    if len(groups) == 1:
         return list(refs), []
-    what = ", ".join(f"marker {m.id} reads {ratio[m.id]:.2f}x" for m in others)
-    if len(peers) <= len(others):
+    # the most markers first; of as many, the group of the largest in the photo
+    groups.sort(key=lambda g: (-len(g), not any(m is first for m in g)))
+    order = {id(m): k for k, m in enumerate(refs)}  # the largest in the photo first, as given
+    peers = sorted(groups[0], key=lambda m: order[id(m)])
+    scale = float(np.median([rel[id(m)] for m in peers]))
+    others = sorted((m for g in groups[1:] for m in g), key=lambda m: order[id(m)])
+    what = ", ".join(f"marker {m.id} reads {rel[id(m)] / scale:.2f}x" for m in others)
+    names = ", ".join(str(m.id) for m in peers)
+    if len(groups[0]) == len(groups[1]):
         raise CalibrationError(
-            f"the markers differ in size: {what} the size of marker {first.id}, so they fit "
-            f"no one plane as {size_mm:g} mm squares; pass --marker-id with one that is "
+            f"the markers differ in size: {what} the size of marker {names}, so they fit no "
+            f"one plane as {size_mm:g} mm squares; pass --marker-id with one that is "
             f"{size_mm:g} mm (the others are then measured)"
         )
     return peers, [
-        f"{what} the size of marker {first.id} and the rest: of another size, not used for "
-        f"the plane (if that one is the {size_mm:g} mm marker, pass --marker-id with its id)"
+        f"{what} the size of marker {names}: of another size, not used for the plane (if "
+        f"one left out is the {size_mm:g} mm marker, pass --marker-id with its id)"
     ]
 
 
