@@ -261,7 +261,7 @@ def _fine_squares(coarse: _Coarse, up: float) -> list[FloatArray]:
     """The coarse copy's markers and its undecoded squares under COARSE_MIN_SIDE_PX, as
     (4, 2) corners in the px of a copy ``up`` times larger."""
     squares = [np.asarray(c, np.float64).reshape(4, 2) for c in coarse.corners]
-    for c in coarse.rejected or ():
+    for c in () if coarse.rejected is None else coarse.rejected:
         q = np.asarray(c, np.float64).reshape(4, 2)
         if float(np.min(np.linalg.norm(np.roll(q, -1, 0) - q, axis=1))) < COARSE_MIN_SIDE_PX:
             squares.append(q)
