@@ -139,6 +139,30 @@ def test_a_photo_piped_in_on_standard_input(photo):
     assert r.exit_code == 4 and "the file is empty" in one_error_line(r)
 
 
+@pytest.mark.parametrize(
+    "args,refused",
+    [
+        (["--marker-size", "5", "--units", "cm"], "--marker-size 5 has no unit"),  # 5 cm meant
+        (["--marker-size", "1.97", "--units", "in"], "--marker-size 1.97 has no unit"),
+        (["--marker-size", "5cm", "--units", "cm", "--object-height", "0:1"], "--object-height 1"),
+        (["--marker-size", "50", "--units", "in"], None),  # 50 in is no marker: 50 mm
+        (["--marker-size", "5cm", "--units", "cm"], None),
+        (["--marker-size", "50", "--units", "in", "--object-height", "0:0.1in"], None),
+    ],
+)
+def test_a_length_without_its_unit_beside_other_units_is_never_guessed(photo, args, refused):
+    """--units only sets how sizes are shown: --marker-size 5 --units cm would be a 5 mm
+    marker and read everything ten times too small, so a bare number that reads plausibly
+    in the shown unit too is refused."""
+    r = run(["measure", str(photo), *args])
+    if refused is None:
+        assert r.exit_code == 0, r.stderr
+    else:
+        assert r.exit_code == 2
+        line = one_error_line(r)
+        assert refused in line and "a number alone is mm" in line and r.stdout == ""
+
+
 def test_existing_outputs_are_not_overwritten(photo, tmp_path):
     out = tmp_path / "keep.csv"
     out.write_text("mine")

@@ -141,3 +141,13 @@ def test_the_part_over_the_table_is_measured_along_the_objects_own_axes() -> Non
     assert "sheet_edge" not in o.flags and o.beyond_sheet_mm is None
     with pytest.raises(ConfigError, match="one value per outline point"):
         ObjectRegion(id=0, contour_px=contour_px, beyond_sheet=beyond[:-1])
+
+
+def test_object_heights_take_a_unit_and_zero():
+    from photoruler.config import parse_heights
+
+    assert parse_heights("1in") == pytest.approx(25.4)
+    assert parse_heights("0:2.5cm,3:4") == {0: pytest.approx(25.0), 3: 4.0}
+    assert parse_heights("0") == 0.0
+    with pytest.raises(ConfigError, match="cannot read object height"):
+        parse_heights("tall")

@@ -79,12 +79,36 @@ def parse_length_mm(text: str | float) -> float:
     return round(value, 9)
 
 
+def bare_number(text: str) -> bool:
+    """Whether a length the user wrote has no unit (``"6"``, not ``"6cm"``): it is mm."""
+    m = _LENGTH.match(str(text))
+    return m is not None and m.group(2) is None
+
+
+def _height_mm(text: str) -> float:
+    """One object height: mm, or with its unit as a length (``"1in"``); 0 is allowed."""
+    s = str(text).strip()
+    try:
+        value = float(s)
+    except ValueError:
+        m = _LENGTH.match(s)
+        if not m:
+            raise ConfigError(f"cannot read object height {text!r}") from None
+        value = parse_length_mm(s)
+    if value < 0:
+        raise ConfigError(f"object height must not be negative, got {text}")
+    return value
+
+
 def parse_heights(text: str | float | None) -> float | Mapping[int, float] | None:
-    """Parse ``--object-height``: ``"25"`` (all objects) or ``"0:25,2:8"`` (per object id).
+    """Parse ``--object-height``: ``"25"`` (all objects) or ``"0:25,2:8"`` (per object id);
+    each height mm, or with its unit (``"1in"``, ``"0:2.5cm"``).
 
     Examples:
         >>> parse_heights("0:25,2:8")
         {0: 25.0, 2: 8.0}
+        >>> parse_heights("1in")
+        25.4
     """
     if text is None:
         return None
@@ -95,24 +119,17 @@ def parse_heights(text: str | float | None) -> float | Mapping[int, float] | Non
         return value
     s = str(text).strip()
     if ":" not in s:
-        try:
-            value = float(s)
-        except ValueError:
-            raise ConfigError(f"cannot read object height {text!r}") from None
-        if value < 0:
-            raise ConfigError(f"object height must not be negative, got {text}")
-        return value
+        return _height_mm(s)
     out: dict[int, float] = {}
     for part in s.split(","):
         try:
             k, v = part.split(":")
-            out[int(k)] = float(v)
+            key = int(k)
         except ValueError:
             raise ConfigError(
                 f"cannot read object height {part!r}: use ID:MM, e.g. 0:25,2:8"
             ) from None
-        if out[int(k)] < 0:
-            raise ConfigError(f"object height must not be negative, got {part!r}")
+        out[key] = _height_mm(v)
     return out
 
 

@@ -14,6 +14,7 @@ from ..config import (
     DEFAULT_MAX_PIXELS,
     UNITS_PER_MM,
     MeasureOptions,
+    bare_number,
     parse_heights,
     parse_length_mm,
 )
@@ -78,9 +79,9 @@ def marker_options(fn: Any) -> Any:
         ),
         click.option(
             "--object-height",
-            metavar="MM",
+            metavar="HEIGHT",
             default=None,
-            help="Object height for the footprint correction: 25, or per id 0:25,2:8.",
+            help="Object height for the footprint correction: 25 (mm), 1in, or per id 0:25,2:8.",
         ),
     ]
     for o in reversed(opts):
@@ -125,6 +126,35 @@ def build_options(
         fit_lens=fit_lens,
         tone_correction=tone_correction,
     )
+
+
+# the sizes a marker's side and an object's height plausibly have (mm): a number without its
+# unit beside --units cm or in is refused where it is plausible in that unit too
+_PLAUSIBLE_MM = {"--marker-size": (5.0, 500.0), "--object-height": (0.2, 300.0)}
+
+
+def _refuse_bare_lengths(units: str, marker_size: str | None, object_height: str | None) -> None:
+    """Raise ConfigError for a length without its unit beside ``--units cm`` or ``in`` that
+    reads plausibly in either: the number is mm (``--units`` only sets how sizes are shown),
+    and ``--marker-size 6 --units cm`` would take a 6 mm marker and read everything ten times
+    too small. One plausible as mm only (``--marker-size 50 --units in``) stands as mm."""
+    given = [("--marker-size", marker_size)] if marker_size is not None else []
+    if object_height is not None:
+        given += [
+            ("--object-height", part.split(":")[-1]) for part in str(object_height).split(",")
+        ]
+    for opt, text in given:
+        if not bare_number(text):
+            continue
+        value = float(text)
+        lo, hi = _PLAUSIBLE_MM[opt]
+        in_units = value / UNITS_PER_MM[units]
+        if value > 0 and lo <= in_units <= hi:
+            raise ConfigError(
+                f"{opt} {text.strip()} has no unit, and a number alone is mm (--units {units} "
+                f"only sets how sizes are shown): write {text.strip()}{units}, or "
+                f"{text.strip()}mm if you meant mm"
+            )
 
 
 def print_table(m: Measurement, units: str) -> None:
@@ -297,6 +327,8 @@ def measure(
         from ..profiles import load_camera
 
         camera = load_camera(name=camera_name, path=calibration_file)
+    if units != "mm":  # a bare number is mm whatever --units shows: never guessed
+        _refuse_bare_lengths(units, marker_size, object_height)
     opts = build_options(
         marker_size=marker_size,
         dictionary=dictionary,
