@@ -341,9 +341,10 @@ def measure(
         fit_lens=lens_fit,
         tone_correction=tone_correction,
     )
-    if "-" in images and is_batch(images, batch_opts):
+    batch = is_batch(images, batch_opts)
+    if batch and "-" in images:
         raise ConfigError("- (the photo on standard input) is for one photo, without --out")
-    if is_batch(images, batch_opts):
+    if batch:
         return run_batch_command(
             images,
             opts,
