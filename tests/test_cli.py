@@ -441,3 +441,44 @@ def test_the_tone_correction_shows_in_the_json_and_can_be_turned_off(tmp_path):
     assert abs(got["width_mm"] - t.visible.width_mm) < 0.5 * abs(
         raw["width_mm"] - t.visible.width_mm
     )
+
+
+def test_labels_of_objects_side_by_side_are_drawn_apart_and_inside_the_image():
+    """Small objects close together (clutter) once had their labels drawn over each other at
+    their centres: each label now goes to the nearest free place, none over another or over
+    a marker's id, and inside the image."""
+    from dataclasses import replace
+
+    from photoruler.report.annotate import annotate, place_labels
+
+    image, _, _ = demo()
+    m = photoruler.measure(np.ascontiguousarray(image), marker_size_mm=50)
+    assert len(m.objects) >= 3
+    # every object's label anchored at one point near the right edge: the labels must part
+    h, w = image.shape[:2]
+    crowded = replace(
+        m, objects=tuple(replace(o, center_px=(w - 40.0, h / 2.0)) for o in m.objects)
+    )
+    drawn = annotate(np.full_like(image, 128), crowded)  # grey: white is only the labels
+    white = np.all(drawn == 255, axis=2).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(white)
+    boxes = stats[1:][stats[1:, cv2.CC_STAT_AREA] > 200]
+    assert len(boxes) == len(m.objects)
+    assert (boxes[:, 0] >= 0).all() and (boxes[:, 0] + boxes[:, 2] <= w).all()
+
+    # the placement itself: a lone label sits centred on its anchor; crowded ones apart,
+    # off a taken box, all inside the image
+    one = place_labels(np.array([[100.0, 50.0]]), np.array([[40.0, 10.0]]), (400, 300))
+    assert np.allclose(one, [[80.0, 45.0]])
+    sizes = np.full((4, 2), [60.0, 12.0])
+    spots = place_labels(
+        np.full((4, 2), [395.0, 150.0]), sizes, (400, 300), taken_px=np.array([[0, 140, 400, 160]])
+    )
+    rects = np.hstack([spots, spots + sizes])
+    assert (rects[:, 0] >= 0).all() and (rects[:, 2] <= 400).all()
+    assert (rects[:, 1] >= 0).all() and (rects[:, 3] <= 300).all()
+    for a in range(4):
+        assert not (rects[a, 1] < 160 and rects[a, 3] > 140)  # off the taken band
+        for b in range(a):
+            ra, rb = rects[a], rects[b]
+            assert not (ra[0] < rb[2] and rb[0] < ra[2] and ra[1] < rb[3] and rb[1] < ra[3])

@@ -56,6 +56,54 @@ def object_label(o: ObjectMeasurement, units: str) -> str:
     return f"{text} ({', '.join(words)})" if words else text
 
 
+def place_labels(
+    anchors_px: np.ndarray,
+    sizes_px: np.ndarray,
+    image_size_px: tuple[int, int],
+    *,
+    gap_px: float = 3.0,
+    taken_px: np.ndarray | None = None,
+) -> np.ndarray:
+    """Top-left corners (x, y) for label boxes of ``sizes_px`` (w, h) centred near
+    ``anchors_px``: each at least ``gap_px`` clear of every other, inside the image where it
+    fits.
+
+    Each label in turn goes to its anchor, or else to the nearest free place above or below
+    it, a label's height at a time; then beside it, a label's width at a time (small objects
+    side by side in clutter). ``taken_px``: boxes (x0, y0, x1, y1) already drawn (the markers'
+    ids). A label that finds no free place within reach stays centred on its anchor.
+    """
+    w, h = image_size_px
+    boxes = [tuple(float(v) for v in b) for b in (taken_px if taken_px is not None else [])]
+    anchors = np.asarray(anchors_px, float).reshape(-1, 2)
+    sizes = np.asarray(sizes_px, float).reshape(-1, 2)
+    out = np.zeros((len(anchors), 2))
+
+    def inside(x: float, y: float, bw: float, bh: float) -> tuple[float, float]:
+        return float(np.clip(x, 0, max(0, w - bw))), float(np.clip(y, 0, max(0, h - bh)))
+
+    for k in range(len(anchors)):
+        (ax, ay), (bw, bh) = anchors[k], sizes[k]
+        shifts = [(0.0, 0.0)]
+        shifts += [(0.0, s * n * (bh + gap_px)) for n in range(1, 7) for s in (1, -1)]
+        shifts += [(s * n * (bw + gap_px), 0.0) for n in range(1, 3) for s in (1, -1)]
+        spot = inside(ax - bw / 2, ay - bh / 2, bw, bh)  # crowded all round: on its anchor
+        for dx, dy in shifts:
+            x, y = inside(ax - bw / 2 + dx, ay - bh / 2 + dy, bw, bh)
+            if not any(
+                x < b[2] + gap_px
+                and b[0] < x + bw + gap_px
+                and y < b[3] + gap_px
+                and b[1] < y + bh + gap_px
+                for b in boxes
+            ):
+                spot = (x, y)
+                break
+        out[k] = spot
+        boxes.append((spot[0], spot[1], spot[0] + bw, spot[1] + bh))
+    return out
+
+
 def _font(px: int):  # type: ignore[no-untyped-def]
     from PIL import ImageFont
 
@@ -85,20 +133,16 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     def poly(pts: np.ndarray) -> np.ndarray:
         return np.round((np.asarray(pts, float)) * mul).astype(np.int32).reshape(-1, 1, 2)
 
+    taken = []  # the markers' id tags: the objects' labels keep off them
     for mk in m.markers:
         colour = (255, 0, 255) if mk.reference else (200, 120, 200)
         cv2.polylines(out, [poly(mk.corners_px)], True, colour, thick, cv2.LINE_AA, shift)
         tl = mk.corners_px[0]
-        cv2.putText(
-            out,
-            f"id {mk.id}",
-            (int(tl[0]), int(tl[1] - 4 * thick)),
-            font,
-            font_scale * 0.7,
-            colour,
-            thick,
-            cv2.LINE_AA,
-        )
+        org = (int(tl[0]), int(tl[1] - 4 * thick))
+        tag = f"id {mk.id}"
+        cv2.putText(out, tag, org, font, font_scale * 0.7, colour, thick, cv2.LINE_AA)
+        (tw, th), base = cv2.getTextSize(tag, font, font_scale * 0.7, thick)
+        taken.append((org[0], org[1] - th, org[0] + tw, org[1] + base))
     labels = []
     for o in m.objects:
         colour = _COLOURS[o.id % len(_COLOURS)]
@@ -113,11 +157,16 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
         labels.append((o, object_label(o, units)))
     pil_font = _font(max(11, round(diag / 95)))
     if pil_font is None:  # Hershey fonts have no ± or ×
-        for o, text in labels:
-            text = text.replace("±", "+-").replace("×", "x")
-            (tw, th), base = cv2.getTextSize(text, font, font_scale, thick)
-            x = int(np.clip(o.center_px[0] - tw / 2, 2, max(2, w - tw - 2)))
-            y = int(np.clip(o.center_px[1] + th / 2, th + 2, h - base - 2))
+        texts = [text.replace("±", "+-").replace("×", "x") for _, text in labels]
+        sized = [cv2.getTextSize(t, font, font_scale, thick) for t in texts]
+        spots = place_labels(  # the white box: 3 px round the text, 1 below its baseline
+            np.array([o.center_px for o, _ in labels]).reshape(-1, 2),
+            np.array([(tw + 6, th + base + 4) for (tw, th), base in sized]).reshape(-1, 2),
+            (w, h),
+            taken_px=np.array(taken).reshape(-1, 4),
+        )
+        for text, ((tw, th), base), (x0, y0) in zip(texts, sized, spots, strict=True):
+            x, y = int(x0) + 3, int(y0) + 3 + th  # the text's baseline origin in its box
             cv2.rectangle(out, (x - 3, y - th - 3), (x + tw + 3, y + base + 1), (255, 255, 255), -1)
             cv2.putText(out, text, (x, y), font, font_scale, (20, 20, 20), thick, cv2.LINE_AA)
         return out
@@ -126,11 +175,17 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     pil = Image.fromarray(np.ascontiguousarray(out[:, :, ::-1]))
     draw = ImageDraw.Draw(pil)
     pad = max(2, round(diag / 900))
-    for o, text in labels:
-        bx0, by0, bx1, by1 = draw.textbbox((0, 0), text, font=pil_font)
-        bw, bh = bx1 - bx0, by1 - by0
-        lx = float(np.clip(o.center_px[0] - bw / 2, 2, max(2, w - bw - 2)))
-        ly = float(np.clip(o.center_px[1] - bh / 2, 2, max(2, h - bh - 2)))
-        draw.rectangle((lx - pad, ly - pad, lx + bw + pad, ly + bh + pad), fill=(255, 255, 255))
-        draw.text((lx - bx0, ly - by0), text, font=pil_font, fill=(20, 20, 20))
+    bbox = [draw.textbbox((0, 0), text, font=pil_font) for _, text in labels]
+    spots = place_labels(  # the white box: the text and ``pad`` round it
+        np.array([o.center_px for o, _ in labels]).reshape(-1, 2),
+        np.array([(b[2] - b[0] + 2 * pad, b[3] - b[1] + 2 * pad) for b in bbox]).reshape(-1, 2),
+        (w, h),
+        gap_px=max(3, pad),
+        taken_px=np.array(taken).reshape(-1, 4),
+    )
+    for (_, text), (bx0, by0, bx1, by1), (x0, y0) in zip(labels, bbox, spots, strict=True):
+        draw.rectangle(
+            (x0, y0, x0 + bx1 - bx0 + 2 * pad, y0 + by1 - by0 + 2 * pad), fill=(255, 255, 255)
+        )
+        draw.text((x0 + pad - bx0, y0 + pad - by0), text, font=pil_font, fill=(20, 20, 20))
     return np.ascontiguousarray(np.asarray(pil)[:, :, ::-1])
