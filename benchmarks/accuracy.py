@@ -4,6 +4,7 @@
     python benchmarks/accuracy.py --images 5 --categories flat,tilt_mid
     python benchmarks/accuracy.py --first-seed 30000 --no-real   # scenes never tuned on
     python benchmarks/accuracy.py --square-marker 1.5 --no-real  # markers square to the pixels
+    python benchmarks/accuracy.py --worst 5 --no-real   # also each row's five worst objects
 
 Every scene is rendered by ``photoruler.synth`` with a fixed seed, so a run is repeatable.
 Objects are judged against the scene's exact truth: the visible outline on the plane (which
@@ -51,6 +52,9 @@ class Tally:
     seconds: list[float] = field(default_factory=list)
     covered: int = 0  # truth inside the reported 95 % interval (both length and width)
     covered_n: int = 0
+    # (larger |error| of length and width %, what it is: seed, object, sizes), misses and
+    # false positives as infinite errors: the --worst listing
+    notes: list[tuple[float, str]] = field(default_factory=list)
 
     def row(self, name: str, method: str) -> str:
         recall = 100.0 * self.found / max(self.truth, 1)
@@ -214,7 +218,7 @@ def _count_flags(truth, m) -> None:  # type: ignore[no-untyped-def]
             c[0] += int("sheet_edge" in r[3].flags)
 
 
-def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # type: ignore[no-untyped-def]
+def _score(tally: Tally, truth, reported, seconds, kind="visible", seed=None) -> None:  # type: ignore[no-untyped-def]
     tally.images += 1
     tally.seconds.append(seconds)
     objs = [t for t in truth.objects if not t.touches_border]
@@ -234,10 +238,31 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible") -> None:  # t
         )
     tally.false_pos += fp
     tally.found += len(pairs)
+    if fp > 0:
+        tally.notes.append((np.inf, f"seed {seed}: {fp} false positive(s)"))
+    found = {id(t) for t, _ in pairs}
+    for t in objs:
+        if id(t) not in found:
+            ref = t.visible if kind == "visible" else t
+            tally.notes.append(
+                (
+                    np.inf,
+                    f"seed {seed}: {t.kind} {ref.length_mm:.1f} x {ref.width_mm:.1f} mm missed",
+                )
+            )
     for t, r in pairs:
         ref = t.visible if kind == "visible" else t
         tally.err_l.append(abs(r[0] - ref.length_mm) / ref.length_mm)
         tally.err_w.append(abs(r[1] - ref.width_mm) / ref.width_mm)
+        el = 100.0 * (r[0] - ref.length_mm) / ref.length_mm
+        ew = 100.0 * (r[1] - ref.width_mm) / ref.width_mm
+        tally.notes.append(
+            (
+                max(abs(el), abs(ew)),
+                f"seed {seed}: {t.kind} {ref.length_mm:.1f} x {ref.width_mm:.1f} mm read "
+                f"{r[0]:.1f} x {r[1]:.1f} ({el:+.2f} / {ew:+.2f} %)",
+            )
+        )
         if r[3] is not None:
             tally.covered_n += 1
             tally.covered += int(
@@ -256,17 +281,20 @@ def run(
     working_size_px: int | None = None,
     square_deg: float | None = None,
     tone_curve: str | None = None,
+    worst: int = 0,
 ) -> list[str]:
     """Run the benchmark; returns the markdown table lines (``working_size_px``: photoruler's
     segmentation working copy, None for its default; ``square_deg``: each scene's camera
     rolled so that its marker's top side lies within this many degrees of an image axis,
     the offset drawn from the scene's seed, see ``photoruler.synth.square_to_pixels``;
-    ``tone_curve``: each scene's ``Scene.tone_curve``, e.g. "srgb")."""
+    ``tone_curve``: each scene's ``Scene.tone_curve``, e.g. "srgb"; ``worst``: also list,
+    per photoruler row, its ``worst`` largest errors, misses and false positives first)."""
     base = {"working_size_px": working_size_px} if working_size_px else {}
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    worst_lines: list[str] = []
     for cat in categories:
         pr, th, pr_h, pr_n = Tally(), Tally(), Tally(), Tally()
         pr_half, pr_turn = Tally(), Tally()  # lens: the profile fitted to other photos
@@ -287,7 +315,7 @@ def run(
             if m is None:
                 pr.failed_images += 1
             _count_flags(truth, m)
-            _score(pr, truth, _reported(m), time.perf_counter() - t0)
+            _score(pr, truth, _reported(m), time.perf_counter() - t0, seed=first_seed + seed)
             t0 = time.perf_counter()
             try:
                 th_objs = thesis_measure_objects(img, mk.size_mm, mk.dictionary)
@@ -304,7 +332,7 @@ def run(
                 for tally, extra in ((pr_n, {"fit_lens": False}), (pr_h, {"camera": cam})):
                     t0 = time.perf_counter()
                     got = _reported(_measure(photo, mk, **extra, **base))
-                    _score(tally, truth, got, time.perf_counter() - t0)
+                    _score(tally, truth, got, time.perf_counter() - t0, seed=first_seed + seed)
                 # the profile as a calibration gives it (at the photo's size), fitted to the
                 # photo exported at half size, and to the photo held upright (stored as the
                 # sensor saw it, shown turned by EXIF orientation 6)
@@ -319,7 +347,7 @@ def run(
                         (r[0], r[1], back(r[2]), r[3])
                         for r in _reported(_measure(shown, mk, camera=sized, **base))
                     ]
-                    _score(tally, truth, got, time.perf_counter() - t0)
+                    _score(tally, truth, got, time.perf_counter() - t0, seed=first_seed + seed)
             if cat == "thick":  # a refused photo scores as nothing found, as above
                 # give each reported object the height of the truth object it lies on
                 heights = {
@@ -335,7 +363,14 @@ def run(
                 m1 = (
                     _measure(photo, mk, object_height_mm=heights, **base) if m is not None else None
                 )
-                _score(pr_h, truth, _reported(m1), time.perf_counter() - t0, kind="footprint")
+                _score(
+                    pr_h,
+                    truth,
+                    _reported(m1),
+                    time.perf_counter() - t0,
+                    kind="footprint",
+                    seed=first_seed + seed,
+                )
                 if exif:  # the same without the EXIF focal length (a screenshot, a scan)
                     t0 = time.perf_counter()
                     m3 = (
@@ -343,21 +378,32 @@ def run(
                         if m is not None
                         else None
                     )
-                    _score(pr_n, truth, _reported(m3), time.perf_counter() - t0, kind="footprint")
-        rows = [pr.row(cat, "photoruler")]
+                    _score(
+                        pr_n,
+                        truth,
+                        _reported(m3),
+                        time.perf_counter() - t0,
+                        kind="footprint",
+                        seed=first_seed + seed,
+                    )
+        ours = [(cat, pr)]
         if cat == "thick":
-            rows.append(pr_h.row(cat + " (footprint, --object-height)", "photoruler"))
+            ours.append((cat + " (footprint, --object-height)", pr_h))
             if exif:
-                rows.append(pr_n.row(cat + " (footprint, --object-height, no EXIF)", "photoruler"))
+                ours.append((cat + " (footprint, --object-height, no EXIF)", pr_n))
         if cat == "lens":
-            rows.append(pr_n.row(cat + " (--no-lens-fit)", "photoruler"))
-            rows.append(pr_h.row(cat + " (--camera profile)", "photoruler"))
-            rows.append(pr_half.row(cat + " (--camera profile, photo at half size)", "photoruler"))
-            rows.append(pr_turn.row(cat + " (--camera profile, held upright)", "photoruler"))
+            ours.append((cat + " (--no-lens-fit)", pr_n))
+            ours.append((cat + " (--camera profile)", pr_h))
+            ours.append((cat + " (--camera profile, photo at half size)", pr_half))
+            ours.append((cat + " (--camera profile, held upright)", pr_turn))
+        rows = [tally.row(name, "photoruler") for name, tally in ours]
         rows.append(th.row(cat, "thesis"))
         for r in rows:
             print(r, flush=True)
         lines.extend(rows)
+        for name, tally in ours if worst else ():
+            notes = sorted(tally.notes, key=lambda n: -n[0])[:worst]
+            worst_lines.append(f"* {name}: " + "; ".join(text for _, text in notes))
     if THICK_FLAGS:
         lines += ["", "| 'likely_thick' warning without --object-height | flagged |", "|---|---|"]
         for key, (hit, n) in THICK_FLAGS.items():
@@ -373,6 +419,8 @@ def run(
             lines.append(
                 f"| {key} | {hit} of {n} found ({100.0 * hit / max(n, 1):.0f} %) | {n} of {total} |"
             )
+    if worst_lines:
+        lines += ["", f"Worst {worst} per row (signed error of length / width):", "", *worst_lines]
     return lines
 
 
@@ -417,6 +465,14 @@ def main() -> None:
         help="render each photo as a camera does: light integrated and blurred, then "
         "encoded (Scene.tone_curve)",
     )
+    ap.add_argument(
+        "--worst",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also list each photoruler row's N worst objects (seed, truth, reading), misses "
+        "and false positives first",
+    )
     args = ap.parse_args()
     size = tuple(int(v) for v in args.size.split("x")) if args.size else None
     cats = [c for c in args.categories.split(",") if c]
@@ -429,6 +485,7 @@ def main() -> None:
         working_size_px=args.working_size,
         square_deg=args.square_marker,
         tone_curve=args.tone_curve,
+        worst=args.worst,
     )
     real: list[str] = []
     if not args.no_real:
