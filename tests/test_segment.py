@@ -392,6 +392,22 @@ def test_an_object_lying_across_the_sheets_edge_is_flagged_and_the_others_are_no
     assert "at the sheet's edge" in object_label(edge, "mm")
 
 
+def test_a_light_object_cut_off_at_the_sheets_edge_is_flagged() -> None:
+    """across_edge 60002: a light-grey rect laid across the paper's edge onto a grey table of
+    about its shade keeps only its part on the paper (a third of its width). The sheet's
+    mask cuts it there, but its refined outline pulled in off the strip along the edge, and
+    it was not flagged: a silent wrong number. It is flagged ``sheet_edge`` now (by its
+    coarse outline, which runs along the cut); the objects wholly on the sheet are not."""
+    truth, m = _measured(60002, "across_edge")
+    (t0,) = [t for t in truth.objects if t.id in _across_the_sheets_edge(truth)]
+    cut = min(m.objects, key=lambda o: float(np.hypot(*np.subtract(o.center_px, t0.center_px))))
+    assert float(np.hypot(*np.subtract(cut.center_px, t0.center_px))) < t0.width_mm * t0.px_per_mm
+    assert cut.width_mm < 0.7 * t0.visible.width_mm  # the case at hand: most of it lost
+    assert "sheet_edge" in cut.flags
+    for t, o, _ in match([t for t in truth.objects if t.id != t0.id], m.objects):
+        assert o is not None and "sheet_edge" not in o.flags, (t.name, o.flags)
+
+
 def test_an_objects_interval_reaches_into_its_part_over_the_table() -> None:
     """across_edge 1007: the pen laid across the paper's edge loses its tip over the dark
     table and reads about 10 mm short. Its 95 % interval reaches the truth (a quarter of its

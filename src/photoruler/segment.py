@@ -1853,7 +1853,14 @@ def segment_objects(
         if edge_strip is not None and table is not None:
             # the refined outline's points in the working copy's pixels
             ri = np.clip(np.round(to_small(refined)).astype(int), 0, [w - 1, h - 1])
-            at_edge = _at_the_sheet_edge_mm(plane, refined, edge_strip[ri[:, 1], ri[:, 0]])
+            # the refined outline in the strip, or the coarse one: a light object lying
+            # across the edge onto a table of about its shade is cut there by the sheet's
+            # mask, and its refined outline may pull in off the strip (across_edge 60002: a
+            # light rect read half its width, unflagged)
+            at_edge = max(
+                _at_the_sheet_edge_mm(plane, refined, edge_strip[ri[:, 1], ri[:, 0]]),
+                _at_the_sheet_edge_mm(plane, to_full(pts_small), edge_strip[ci[:, 1], ci[:, 0]]),
+            )
             if at_edge > 0.0:
                 beyond = table[ri[:, 1], ri[:, 0]]
                 beyond = beyond if beyond.any() else None
