@@ -461,7 +461,7 @@ def test_labels_of_objects_side_by_side_are_drawn_apart_and_inside_the_image():
     )
     drawn = annotate(np.full_like(image, 128), crowded)  # grey: white is only the labels
     white = np.all(drawn == 255, axis=2).astype(np.uint8)
-    n, _, stats, _ = cv2.connectedComponentsWithStats(white)
+    _, _, stats, _ = cv2.connectedComponentsWithStats(white)
     boxes = stats[1:][stats[1:, cv2.CC_STAT_AREA] > 200]
     assert len(boxes) == len(m.objects)
     assert (boxes[:, 0] >= 0).all() and (boxes[:, 0] + boxes[:, 2] <= w).all()
