@@ -994,3 +994,44 @@ def test_label_counts_are_bincounts() -> None:
     assert np.array_equal(_label_counts(one, 1), [35])
     wide = np.arange(70000, dtype=np.int32).reshape(280, 250)  # more labels than 16 bits
     assert np.array_equal(_label_counts(wide, 70000), np.ones(70000, np.int64))
+
+
+def test_an_outline_with_gaps_is_flagged_and_its_interval_widened() -> None:
+    """shadows 80003: a light-grey circle of noise texture, its texture as light as the
+    paper along a quarter of its rim. No edge shows there; the outline is caught on the
+    texture inside, and the circle read 9 % small with a ±0.5 mm interval, unflagged. Its
+    refinement found an edge on fewer than 95 % of its profiles: it is flagged
+    ``outline_gaps``, warned of, and its interval is three times as wide; the crisp objects
+    beside it are not flagged, their intervals as they were."""
+    from photoruler.config import OUTLINE_GAPS_MAX_FOUND
+
+    truth, m = _measured(80003, "shadows")
+    pairs = match([t for t in truth.objects if not t.touches_border], m.objects)
+    assert all(o is not None for _, o, _ in pairs)
+    for t, o, _ in pairs:
+        assert o is not None and o.sigma_mm is not None
+        if t.kind == "circle" and t.width_mm < 25.0:  # the textured one
+            assert o.edge_found_fraction < OUTLINE_GAPS_MAX_FOUND
+            assert "outline_gaps" in o.flags
+            assert o.width_mm < 0.95 * t.width_mm  # the case at hand: it reads small
+            assert 1.96 * o.sigma_mm.width_mm > 1.2  # was 0.5 mm
+            assert object_dict(o)["edge_found_fraction"] == pytest.approx(
+                o.edge_found_fraction, abs=1e-3
+            )
+            assert "gaps in outline" in object_label(o, "mm")
+            assert any(
+                w.startswith(f"object {o.id}'s outline shows no edge along") for w in m.warnings
+            )
+        else:
+            assert o.edge_found_fraction >= OUTLINE_GAPS_MAX_FOUND, t.name
+            assert "outline_gaps" not in o.flags
+            assert 1.96 * o.sigma_mm.width_mm < 0.8, t.name
+
+
+def test_an_object_region_refuses_an_edge_share_outside_0_to_1() -> None:
+    from photoruler.types import ObjectRegion
+
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    assert ObjectRegion(id=0, contour_px=square, edge_found_fraction=0.5).edge_found_fraction == 0.5
+    with pytest.raises(photoruler.ConfigError, match="edge_found_fraction"):
+        ObjectRegion(id=0, contour_px=square, edge_found_fraction=1.5)

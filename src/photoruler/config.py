@@ -50,6 +50,20 @@ SOFT_OUTLINE_RATIO = 2.5
 # The same judgement on the outline's softest eighth (see segment.softest_stretch_px): one
 # side of a light object against its own soft shadow can be a ramp while the rest is crisp
 SOFT_STRETCH_RATIO = 3.0
+# An outline whose refinement found an edge on fewer than this share of its profiles has gaps
+# (flag "outline_gaps"): a light object against paper of its own shade, or its texture as
+# light as the paper at its rim, shows no edge there, and the outline is filled in from its
+# neighbours or caught on the texture inside. On the synthesized scenes (seeds 1000+, 70000+
+# and 80000+, every category; 1,277 objects not at the sheet's edge) those over the share
+# read 0.15 % off (median), 25 of 1,241 more than 2 %; those under it (36) 1.7 %, 18 of them
+# more than 2 % (up to 15 %: a light circle of noise texture 9 % small), 9 of those with no
+# flag before
+OUTLINE_GAPS_MAX_FOUND = 0.95
+# ... and each side of such an outline is located only to this many times the edge width it
+# would have been given: their 95 % intervals held 47-90 % of the truths (97-98 % for the
+# other objects); with it the benchmark's coverage of shadows and light_grey at 80000+ went
+# from 91 and 90 % to 96 and 95 %, and no row's went down (seeds 1000+, 80000+, 90000+)
+OUTLINE_GAPS_SIGMA_MULT = 3.0
 
 UNITS_PER_MM = {"mm": 1.0, "cm": 0.1, "in": 1.0 / 25.4}
 

@@ -190,6 +190,7 @@ def measure_region(
         rival_rect_mm=rival_mm,
         height_correction_mm=correction,
         beyond_sheet_mm=beyond_mm,
+        edge_found_fraction=r.edge_found_fraction,
     )
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from . import io as image_io
 from .config import (
     LENS_K1_SIGMA_FRACTION,
+    OUTLINE_GAPS_MAX_FOUND,
     PARALLAX_REFERENCE_HEIGHT_MM,
     PARALLAX_WARN_FRACTION,
     SMALL_MARKER_PX,
@@ -360,11 +361,15 @@ def _judge(
         # or only a stretch of it: a light object's side against its own shadow
         stretch = o.softest_edge_px / marker_edge_px if marker_edge_px else 0.0
         part = not soft and stretch > SOFT_STRETCH_RATIO
+        # no edge found along part of it (one at the sheet's edge meets the table there,
+        # and is judged as such)
+        gaps = o.edge_found_fraction < OUTLINE_GAPS_MAX_FOUND and "sheet_edge" not in o.flags
         sigma = object_uncertainty(
             o,
             plane,
             soft_outline=soft or part,
             soft_edge_px=o.softest_edge_px if part else None,
+            gaps=gaps,
             lens_mm=lens_mm.get(o.id) if lens_mm else None,
             lens_bias_mm=lens_bias_mm.get(o.id) if lens_bias_mm else None,
         )
@@ -398,6 +403,15 @@ def _judge(
             warnings.append(
                 f"object {o.id}'s {what}: it may follow a shadow's rim or a faint edge "
                 "rather than the object; its size is less certain "
+                f"(±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
+            )
+        if gaps:
+            flags.append("outline_gaps")
+            warnings.append(
+                f"object {o.id}'s outline shows no edge along "
+                f"{100.0 * (1.0 - o.edge_found_fraction):.0f} % of it (an object of about the "
+                "paper's shade there, or its texture as light as the paper at its rim): it is "
+                "filled in from the rest, and its size is less certain "
                 f"(±{1.96 * max(sigma.length_mm, sigma.width_mm):.1f} mm at 95 %)"
             )
         far = float(np.max(np.linalg.norm(o.contour_mm - centre, axis=1)))

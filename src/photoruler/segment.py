@@ -1803,7 +1803,9 @@ def segment_objects(
         faint_near = cv2.dilate(faint.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
         hued_near = cv2.dilate(hued.view(np.uint8), np.ones((5, 5), np.uint8)) > 0
     gray_full = image  # refinement samples the full-resolution colour image
-    regions: list[tuple[float, FloatArray, bool, float, float, float, np.ndarray | None]] = []
+    regions: list[
+        tuple[float, FloatArray, bool, float, float, float, np.ndarray | None, float]
+    ] = []
     border = 2
     # the objects' coarse masks by label: a profile must not run into a neighbour
     obj_labels = np.zeros((h, w), np.int32) if len(cnts) > 1 else None
@@ -1838,6 +1840,7 @@ def segment_objects(
             gray_full, to_full(pts_small), scale=f, others=others, tone=edge_response
         )
         sharp, softest = median_edge_px(widths, f), softest_stretch_px(widths, f)
+        found = float(np.mean(np.isfinite(widths)))  # the profiles that found an edge
         # the coarse outline carries the edge band (a working px all round), which lifts a
         # speck over the minimum area: the refined outline decides
         if _area_mm2(plane, refined) < min_area_mm2:
@@ -1864,7 +1867,7 @@ def segment_objects(
             if at_edge > 0.0:
                 beyond = table[ri[:, 1], ri[:, 0]]
                 beyond = beyond if beyond.any() else None
-        regions.append((area_mm2, refined, touches, sharp, softest, at_edge, beyond))
+        regions.append((area_mm2, refined, touches, sharp, softest, at_edge, beyond, found))
     regions.sort(key=lambda r: -r[0])
     out = [
         ObjectRegion(
@@ -1875,6 +1878,7 @@ def segment_objects(
             softest_edge_px=r[4],
             at_sheet_edge_mm=r[5],
             beyond_sheet=r[6],
+            edge_found_fraction=r[7],
         )
         for k, r in enumerate(regions)
     ]

@@ -452,8 +452,15 @@ class ObjectRegion:
     at_sheet_edge_mm: float = 0.0
     # per outline point: whether it lies over the table, beyond the sheet's edge (None: none)
     beyond_sheet: np.ndarray | None = None
+    # the share of its outline's profiles on which the refinement found an edge (the rest
+    # were filled in from their neighbours; see config.OUTLINE_GAPS_MAX_FOUND)
+    edge_found_fraction: float = 1.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.edge_found_fraction <= 1.0:
+            raise ConfigError(
+                f"edge_found_fraction must lie in [0, 1], got {self.edge_found_fraction}"
+            )
         pts = as_points("contour_px", self.contour_px)
         if pts.shape[0] < 3:
             raise ConfigError(f"an object outline needs at least 3 points, got {pts.shape[0]}")
@@ -498,7 +505,7 @@ class ObjectMeasurement:
     height_mm: float | None = None  # the height given for the footprint correction, if any
     sigma_mm: Uncertainty | None = None
     # "touches_border", "ambiguous_rectangle", "outside_markers", "likely_thick", "soft_outline",
-    # "lens_uncorrected", "sheet_edge"
+    # "lens_uncorrected", "sheet_edge", "outline_gaps"
     flags: tuple[str, ...] = ()
     estimated_height_mm: float | None = None  # from visible side walls, when they show
     edge_sharpness_px: float = 1.0  # the outline's edge width (1 sigma), pixels: its precision
@@ -513,6 +520,8 @@ class ObjectMeasurement:
     # the sheet's edge (flag "sheet_edge"): its measures are good only to a fraction of that
     # (config.SHEET_EDGE_BEYOND_FRACTION; None: no such part)
     beyond_sheet_mm: tuple[float, float] | None = None
+    # the share of its outline on which an edge was found (see ObjectRegion)
+    edge_found_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "contour_px", as_points("contour_px", self.contour_px))

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import SHEET_EDGE_BEYOND_FRACTION
+from .config import OUTLINE_GAPS_SIGMA_MULT, SHEET_EDGE_BEYOND_FRACTION
 from .types import FloatArray, ObjectMeasurement, Plane, Uncertainty
 
 EDGE_SIGMA_FLOOR_PX = 0.15
@@ -120,6 +120,7 @@ def object_uncertainty(
     *,
     soft_outline: bool = False,
     soft_edge_px: float | None = None,
+    gaps: bool = False,
     lens_mm: tuple[float, float] | None = None,
     lens_bias_mm: tuple[float, float, float] | None = None,
 ) -> Uncertainty:
@@ -129,6 +130,8 @@ def object_uncertainty(
     somewhere on a ramp, not on a step: each side is then located only to the ramp's own
     width (1 sigma), not to a fraction of it; ``soft_edge_px`` is that width where only a
     stretch of the outline is soft (its softest eighth), else the outline's median edge.
+    An outline with ``gaps`` (no edge found along part of it, see the pipeline's flag
+    "outline_gaps") is located only to ``OUTLINE_GAPS_SIGMA_MULT`` times that.
     ``lens_mm``: the 1-sigma (length, width) from a lens distortion fitted to the photo
     itself (the pipeline measures the object again with k1 one sigma off), in quadrature.
     ``lens_bias_mm``: where no distortion was corrected, the change in (length, width, area) the
@@ -142,6 +145,8 @@ def object_uncertainty(
     fraction = 1.0 if soft_outline else EDGE_SIGMA_FRACTION
     width_px = soft_edge_px if soft_outline and soft_edge_px else o.edge_sharpness_px
     edge_px = max(EDGE_SIGMA_FLOOR_PX, fraction * width_px)
+    if gaps:
+        edge_px *= OUTLINE_GAPS_SIGMA_MULT
     side = edge_px * mmpp
     el = float(np.sqrt(2.0) * side)
     ew = el

@@ -44,6 +44,7 @@ _FLAG_WORDS = {
     "ambiguous_rectangle": "two rectangles fit",
     "lens_uncorrected": "lens may distort",
     "sheet_edge": "at the sheet's edge",
+    "outline_gaps": "gaps in outline",
 }
 
 

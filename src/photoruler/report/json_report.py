@@ -57,6 +57,7 @@ def object_dict(o: ObjectMeasurement) -> dict[str, Any]:
         "beyond_sheet_mm": None
         if o.beyond_sheet_mm is None
         else [_r(o.beyond_sheet_mm[0]), _r(o.beyond_sheet_mm[1])],
+        "edge_found_fraction": _r(o.edge_found_fraction, 3),
         "flags": list(o.flags),
     }
     if o.sigma_mm is not None:
