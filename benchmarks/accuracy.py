@@ -155,7 +155,8 @@ def _measure(photo, mk, **options):  # type: ignore[no-untyped-def]
 
 
 def _reported(m):  # type: ignore[no-untyped-def]
-    """(length, width, centre px, 1-sigma (length, width)) per reported object (none if None)."""
+    """(length, width, centre px, 1-sigma (length, width), flags) per reported object (none
+    if None)."""
     if m is None:
         return []
     return [
@@ -164,6 +165,7 @@ def _reported(m):  # type: ignore[no-untyped-def]
             o.width_mm,
             o.center_px,
             (o.sigma_mm.length_mm, o.sigma_mm.width_mm) if o.sigma_mm else None,
+            o.flags,
         )
         for o in m.objects
     ]
@@ -260,7 +262,8 @@ def _score(tally: Tally, truth, reported, seconds, kind="visible", seed=None) ->
             (
                 max(abs(el), abs(ew)),
                 f"seed {seed}: {t.kind} {ref.length_mm:.1f} x {ref.width_mm:.1f} mm read "
-                f"{r[0]:.1f} x {r[1]:.1f} ({el:+.2f} / {ew:+.2f} %)",
+                f"{r[0]:.1f} x {r[1]:.1f} ({el:+.2f} / {ew:+.2f} %"
+                + (f", {' '.join(r[4])})" if len(r) > 4 and r[4] else ")"),
             )
         )
         if r[3] is not None:
@@ -288,7 +291,8 @@ def run(
     rolled so that its marker's top side lies within this many degrees of an image axis,
     the offset drawn from the scene's seed, see ``photoruler.synth.square_to_pixels``;
     ``tone_curve``: each scene's ``Scene.tone_curve``, e.g. "srgb"; ``worst``: also list,
-    per photoruler row, its ``worst`` largest errors, misses and false positives first)."""
+    per photoruler row, its ``worst`` largest errors with the flags they carry, misses and
+    false positives first)."""
     base = {"working_size_px": working_size_px} if working_size_px else {}
     lines = [
         "| category | method | recall | false pos / image | mean abs err length % | mean abs err width % | p95 abs err % | truth in 95 % interval | median s / image |",
@@ -344,7 +348,7 @@ def run(
                 ):  # fmt: skip
                     t0 = time.perf_counter()
                     got = [
-                        (r[0], r[1], back(r[2]), r[3])
+                        (r[0], r[1], back(r[2]), *r[3:])
                         for r in _reported(_measure(shown, mk, camera=sized, **base))
                     ]
                     _score(tally, truth, got, time.perf_counter() - t0, seed=first_seed + seed)
