@@ -454,10 +454,14 @@ def test_labels_of_objects_side_by_side_are_drawn_apart_and_inside_the_image():
     image, _, _ = demo()
     m = photoruler.measure(np.ascontiguousarray(image), marker_size_mm=50)
     assert len(m.objects) >= 3
-    # every object's label anchored at one point near the right edge: the labels must part
+    # every object given one small outline near the right edge: their labels must part
     h, w = image.shape[:2]
+    spot = np.array([[w - 50.0, h / 2.0], [w - 30.0, h / 2.0], [w - 30.0, h / 2.0 + 20.0]])
     crowded = replace(
-        m, objects=tuple(replace(o, center_px=(w - 40.0, h / 2.0)) for o in m.objects)
+        m,
+        objects=tuple(
+            replace(o, center_px=(w - 40.0, h / 2.0), contour_px=spot) for o in m.objects
+        ),
     )
     drawn = annotate(np.full_like(image, 128), crowded)  # grey: white is only the labels
     white = np.all(drawn == 255, axis=2).astype(np.uint8)
@@ -482,3 +486,19 @@ def test_labels_of_objects_side_by_side_are_drawn_apart_and_inside_the_image():
         for b in range(a):
             ra, rb = rects[a], rects[b]
             assert not (ra[0] < rb[2] and rb[0] < ra[2] and ra[1] < rb[3] and rb[1] < ra[3])
+
+
+def test_a_label_that_would_hide_a_small_objects_outline_goes_below_it():
+    """A label centred on an object smaller than itself hid the object's whole outline, the
+    very thing a user checks: it now goes just below the object (above it at the image's
+    foot), and stays centred only on an object it fits inside with room to spare."""
+    from photoruler.report.annotate import label_anchor
+
+    small = np.array([[100.0, 100.0], [140.0, 100.0], [140.0, 130.0], [100.0, 130.0]])
+    x, y = label_anchor(small, (200.0, 20.0), (800, 600))
+    assert x == pytest.approx(120.0) and y - 10.0 > 130.0  # the box's top below the object
+    big = np.array([[100.0, 100.0], [500.0, 100.0], [500.0, 300.0], [100.0, 300.0]])
+    assert label_anchor(big, (200.0, 20.0), (800, 600)) == pytest.approx((300.0, 200.0))
+    low = small + np.array([0.0, 455.0])  # its foot 15 px above the image's
+    x, y = label_anchor(low, (200.0, 20.0), (800, 600))
+    assert y + 10.0 < 555.0  # the box's foot above the object

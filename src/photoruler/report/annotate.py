@@ -105,6 +105,25 @@ def place_labels(
     return out
 
 
+def label_anchor(
+    contour_px: np.ndarray, size_px: tuple[float, float], image_size_px: tuple[int, int]
+) -> tuple[float, float]:
+    """Where an object's label (box ``size_px``, w x h) is centred: on the object where it
+    fits inside the object's bounding box with room to spare, else just below the object
+    (above it where the image ends there), so that it hides no small object's outline."""
+    pts = np.asarray(contour_px, float).reshape(-1, 2)
+    x0, y0 = pts.min(axis=0)
+    x1, y1 = pts.max(axis=0)
+    bw, bh = size_px
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    if bw <= 0.8 * (x1 - x0) and bh <= 0.5 * (y1 - y0):
+        return float(cx), float(cy)
+    gap = max(2.0, 0.25 * bh)
+    if y1 + gap + bh <= image_size_px[1]:
+        return float(cx), float(y1 + gap + bh / 2.0)
+    return float(cx), float(y0 - gap - bh / 2.0)
+
+
 def _font(px: int):  # type: ignore[no-untyped-def]
     from PIL import ImageFont
 
@@ -160,9 +179,15 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     if pil_font is None:  # Hershey fonts have no ± or ×
         texts = [text.replace("±", "+-").replace("×", "x") for _, text in labels]
         sized = [cv2.getTextSize(t, font, font_scale, thick) for t in texts]
+        boxes = [(tw + 6, th + base + 4) for (tw, th), base in sized]
         spots = place_labels(  # the white box: 3 px round the text, 1 below its baseline
-            np.array([o.center_px for o, _ in labels]).reshape(-1, 2),
-            np.array([(tw + 6, th + base + 4) for (tw, th), base in sized]).reshape(-1, 2),
+            np.array(
+                [
+                    label_anchor(o.contour_px, b, (w, h))
+                    for (o, _), b in zip(labels, boxes, strict=True)
+                ]
+            ).reshape(-1, 2),
+            np.array(boxes).reshape(-1, 2),
             (w, h),
             taken_px=np.array(taken).reshape(-1, 4),
         )
@@ -177,9 +202,12 @@ def annotate(image: ImageArray, m: Measurement, *, units: str = "mm") -> ImageAr
     draw = ImageDraw.Draw(pil)
     pad = max(2, round(diag / 900))
     bbox = [draw.textbbox((0, 0), text, font=pil_font) for _, text in labels]
+    sizes = [(b[2] - b[0] + 2 * pad, b[3] - b[1] + 2 * pad) for b in bbox]
     spots = place_labels(  # the white box: the text and ``pad`` round it
-        np.array([o.center_px for o, _ in labels]).reshape(-1, 2),
-        np.array([(b[2] - b[0] + 2 * pad, b[3] - b[1] + 2 * pad) for b in bbox]).reshape(-1, 2),
+        np.array(
+            [label_anchor(o.contour_px, b, (w, h)) for (o, _), b in zip(labels, sizes, strict=True)]
+        ).reshape(-1, 2),
+        np.array(sizes).reshape(-1, 2),
         (w, h),
         gap_px=max(3, pad),
         taken_px=np.array(taken).reshape(-1, 4),
