@@ -363,29 +363,19 @@ def run(
                     ).height_mm
                     for o in (m.objects if m is not None else ())
                 }
-                t0 = time.perf_counter()
-                m1 = (
-                    _measure(photo, mk, object_height_mm=heights, **base) if m is not None else None
-                )
-                _score(
-                    pr_h,
-                    truth,
-                    _reported(m1),
-                    time.perf_counter() - t0,
-                    kind="footprint",
-                    seed=first_seed + seed,
-                )
-                if exif:  # the same without the EXIF focal length (a screenshot, a scan)
+                # with the EXIF focal length, and without it (a screenshot, a scan)
+                runs = [(pr_h, photo)] + ([(pr_n, img)] if exif else [])
+                for tally, shown in runs:
                     t0 = time.perf_counter()
-                    m3 = (
-                        _measure(img, mk, object_height_mm=heights, **base)
+                    got = (
+                        _reported(_measure(shown, mk, object_height_mm=heights, **base))
                         if m is not None
-                        else None
+                        else []
                     )
                     _score(
-                        pr_n,
+                        tally,
                         truth,
-                        _reported(m3),
+                        got,
                         time.perf_counter() - t0,
                         kind="footprint",
                         seed=first_seed + seed,
