@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from .errors import CalibrationError, ConfigError, MarkerNotFoundError
-from .geometry import convex_hull, rigid_fit
+from .geometry import convex_hull, perimeter, rigid_fit
 from .types import (
     BoardLayout,
     CameraModel,
@@ -112,7 +112,7 @@ def _other_sizes(
     rel = {}  # each marker's side over the largest one's
     for m in refs:
         c = apply_homography(to_plane, m.corners_px)
-        rel[id(m)] = float(np.mean(np.linalg.norm(np.roll(c, -1, 0) - c, axis=1))) / size_mm
+        rel[id(m)] = perimeter(c) / 4.0 / size_mm  # its mean side
     groups: list[list[MarkerDetection]] = []
     for m in sorted(refs, key=lambda m: rel[id(m)]):
         if groups and rel[id(m)] <= rel[id(groups[-1][0])] * (1.0 + _OTHER_SIZE_FRACTION):
