@@ -278,25 +278,22 @@ def _fine_search(
     squares = _fine_squares(coarse, coarse.factor / factor)
     boxes = _fine_boxes(squares, small.shape) if len(squares) <= _FINE_MAX_SQUARES else []
     area = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in boxes)
+    det = _detector(dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX)
     if not boxes or area > _FINE_MAX_AREA_FRACTION * small.shape[0] * small.shape[1]:
-        fine = _detector(
-            dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
-        )
-        corners, found_ids, _ = fine.detectMarkers(small)
+        corners, found_ids, _ = det.detectMarkers(small)
         return _to_full(corners, found_ids, factor)
     # OpenCV's least and largest perimeters are shares of the image's long side: scaled to
-    # each crop, so that a crop finds the markers the whole copy would
+    # each crop, so that a crop finds the markers the whole copy would (one detector for
+    # all the crops: a custom dictionary is read from its file once)
     side = float(max(small.shape[:2]))
+    params = det.getDetectorParameters()
+    rates = params.minMarkerPerimeterRate, params.maxMarkerPerimeterRate
     out: list[tuple[int, FloatArray]] = []
     for x0, y0, x1, y1 in boxes:
         crop = np.ascontiguousarray(small[y0:y1, x0:x1])
-        det = _detector(
-            dictionary, inverted=inverted, refinement="none", windows_px=_FINE_WINDOWS_PX
-        )
-        params = det.getDetectorParameters()
         scale = side / max(crop.shape[:2])
-        params.minMarkerPerimeterRate = params.minMarkerPerimeterRate * scale
-        params.maxMarkerPerimeterRate = params.maxMarkerPerimeterRate * scale
+        params.minMarkerPerimeterRate = rates[0] * scale
+        params.maxMarkerPerimeterRate = rates[1] * scale
         det.setDetectorParameters(params)
         corners, found_ids, _ = det.detectMarkers(crop)
         if found_ids is None:
